@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import mujoco
+import numpy as np
 from matplotlib.figure import Figure
 
 from lab.analysis.step_metrics import StepMetrics
@@ -154,6 +155,50 @@ class Experiment(Generic[P]):
 
 
 @dataclass(frozen=True)
+class TaskSpaceTarget:
+    """A desired end-effector position x_d the student drags in the 3D view (a gizmo).
+
+    The server places the gizmo at ``get(simulation)``, clamps every position the browser sends
+    to the box [``low_m``, ``high_m``] and hands it to ``set``, on the simulation thread.
+
+    Attributes:
+        get: ``(simulation) -> x_d`` [m], world frame, shape (3,).
+        set: ``(simulation, x_d) -> None``: move the target (already clamped).
+        low_m: Lower corner of the allowed box [m], world frame.
+        high_m: Upper corner of the allowed box [m], world frame.
+    """
+
+    get: Callable[[Simulation], np.ndarray]
+    set: Callable[[Simulation, np.ndarray], None]
+    low_m: tuple[float, float, float]
+    high_m: tuple[float, float, float]
+
+    def clamp(self, position_m: Sequence[float]) -> np.ndarray:
+        """``position_m`` clamped into the box; a non-finite or misshapen value is a LabError."""
+        position = np.asarray(position_m, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise LabError(f"a target position must be 3 finite numbers [m], got {position_m!r}")
+        return np.clip(position, self.low_m, self.high_m)
+
+
+@dataclass(frozen=True)
+class ForceArrow:
+    """A force drawn as an arrow in the 3D view (e.g. commanded vs measured contact force).
+
+    Attributes:
+        name: Short label, unique in the lesson (``"measured"``).
+        origin_m: Where the arrow starts [m], world frame, shape (3,).
+        force_n: The force [N], world frame, shape (3,); the server scales it to a length.
+        color: RGB 0–255.
+    """
+
+    name: str
+    origin_m: np.ndarray
+    force_n: np.ndarray
+    color: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
 class Lesson(Generic[P, M]):
     """A lesson's declaration.
 
@@ -175,7 +220,12 @@ class Lesson(Generic[P, M]):
         new_step: ``(simulation, params) -> None``: the live "new step" button.
         camera_position: Initial camera position in the browser [m], world frame.
         camera_look_at: Initial camera target [m], world frame.
-        push_site: Site where a live push is drawn.
+        push_site: Site where a live push is drawn (and applied, with ``site_push``).
+        site_push: The browser's push is a Cartesian force [N] on ``push_site`` (a
+            :class:`~lab.sim.disturbances.SiteForce`, direction chosen by the student) instead
+            of a torque on the first joint.
+        target: A draggable end-effector target (see :class:`TaskSpaceTarget`), or None.
+        force_arrows: ``(simulation) -> arrows`` drawn live in the 3D view, or None.
         divergence_hint: What to try when the loop goes unstable (shown to the student).
         experiments: One-button experiments shown in their own tab (see :class:`Experiment`).
         headless_defaults: Parameter values ``robot-lab run`` uses unless ``--set`` overrides
@@ -200,6 +250,9 @@ class Lesson(Generic[P, M]):
     camera_position: tuple[float, float, float] = (1.2, -2.0, 1.4)
     camera_look_at: tuple[float, float, float] = (0.0, 0.0, 0.8)
     push_site: str = "tip"
+    site_push: bool = False
+    target: TaskSpaceTarget | None = None
+    force_arrows: Callable[[Simulation], Sequence[ForceArrow]] | None = None
     divergence_hint: str = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()

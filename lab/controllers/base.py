@@ -17,6 +17,9 @@ class Observation(NamedTuple):
         qd: Measured joint velocities [rad/s], shape (n,), delayed like ``q`` (noise-free).
         q_ref: Reference joint angles [rad], shape (n,).
         qd_ref: Reference joint velocities [rad/s], shape (n,).
+        sensors: The model's ``sensordata`` (e.g. a wrist force/torque sensor, in each sensor's
+            own units and frame), delayed like ``q`` and noisy as set up; empty if the model
+            has no sensors.
     """
 
     t_s: float
@@ -24,6 +27,7 @@ class Observation(NamedTuple):
     qd: np.ndarray
     q_ref: np.ndarray
     qd_ref: np.ndarray
+    sensors: np.ndarray = np.zeros(0)
 
 
 class Command(NamedTuple):

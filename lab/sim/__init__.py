@@ -1,7 +1,7 @@
 """Simulation: MJCF models, the closed loop around a controller, traces and divergence."""
 
 from lab.sim.assets import asset_path, load_model
-from lab.sim.disturbances import Disturbance, PayloadChange, Push, TorqueStep
+from lab.sim.disturbances import Disturbance, PayloadChange, Push, SiteForce, TorqueStep
 from lab.sim.divergence import Divergence, DivergenceLimits
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
@@ -16,6 +16,7 @@ __all__ = [
     "Simulation",
     "SimulationConfig",
     "SimulationResult",
+    "SiteForce",
     "StepReference",
     "Trace",
     "TorqueStep",

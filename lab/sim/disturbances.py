@@ -1,4 +1,5 @@
-"""Disturbances the simulation can inject: a push, a torque step, a payload change.
+"""Disturbances the simulation can inject: a push, a torque step, a payload change, a force at
+a site.
 
 Each is a frozen description; :class:`lab.sim.simulation.Simulation` applies them. Torques act
 through MuJoCo's ``qfrc_applied`` (an external generalized force), the payload through the mass
@@ -7,6 +8,7 @@ of the model's ``payload`` body — which the controller's own gravity model doe
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -65,4 +67,29 @@ class PayloadChange:
     body: str = "payload"
 
 
-Disturbance = Push | TorqueStep | PayloadChange
+@dataclass(frozen=True)
+class SiteForce:
+    """A Cartesian force on the arm at a site (a hand pushing the end effector), world frame.
+
+    It acts through MuJoCo's ``xfrc_applied`` on the site's body, with the moment
+    ``(p_site − p_com) × F`` so that the force acts at the site itself. A wrist force/torque
+    sensor between the arm and that body sees it, as it would see a person pushing the tool.
+
+    Attributes:
+        time_s: Start [s].
+        force_n: Force (F_x, F_y, F_z) [N], world frame.
+        duration_s: How long it acts [s]; ``math.inf`` = from ``time_s`` on.
+        site: Name of the site in the MJCF.
+    """
+
+    time_s: float
+    force_n: tuple[float, float, float]
+    duration_s: float = math.inf
+    site: str = "ee"
+
+    def active_at(self, t_s: float) -> bool:
+        """Whether the force acts at time t."""
+        return self.time_s <= t_s < self.time_s + self.duration_s
+
+
+Disturbance = Push | TorqueStep | PayloadChange | SiteForce

@@ -25,7 +25,7 @@ import numpy as np
 
 from lab.controllers.base import Controller, Observation
 from lab.errors import LabError
-from lab.sim.disturbances import Disturbance, PayloadChange
+from lab.sim.disturbances import Disturbance, PayloadChange, SiteForce
 from lab.sim.divergence import (
     Divergence,
     DivergenceLimits,
@@ -54,6 +54,9 @@ class SimulationConfig:
         actuator_lag_s: Time constant T_a of the first-order actuator lag [s]; 0 = none.
         measurement_delay_s: Sensor delay [s], rounded to whole control periods; 0 = none.
         noise_std_rad: Standard deviation of the Gaussian noise on measured q [rad].
+        sensor_noise_std: Standard deviation of the Gaussian noise added to every value of the
+            model's ``sensordata`` the controller sees, in each sensor's own unit (N for a
+            force sensor, N·m for a torque sensor).
         seed: Seed of the noise generator (runs are reproducible).
         disturbances: Pushes, torque steps and payload changes to inject.
         limits: Bounds that declare the closed loop unstable.
@@ -64,6 +67,7 @@ class SimulationConfig:
     actuator_lag_s: float = 0.0
     measurement_delay_s: float = 0.0
     noise_std_rad: float = 0.0
+    sensor_noise_std: float = 0.0
     seed: int = 0
     disturbances: tuple[Disturbance, ...] = ()
     limits: DivergenceLimits = field(default_factory=DivergenceLimits)
@@ -125,6 +129,8 @@ class Simulation:
         self._qpos_index = _as_index(self.model.jnt_qposadr[joint_ids])
         self._dof_index = _as_index(self.model.jnt_dofadr[joint_ids])
         self.n_joints = int(self.model.nu)
+        self.n_sensors = int(self.model.nsensordata)
+        self._no_sensors = np.zeros(0)
         self._no_external = np.zeros(self.n_joints)
         self._no_external.flags.writeable = False
         self._config = config if config is not None else SimulationConfig()
@@ -141,7 +147,7 @@ class Simulation:
             if initial_tau_nm is None
             else np.broadcast_to(np.asarray(initial_tau_nm, dtype=float), (self.n_joints,)).copy()
         )
-        self.recorder = TraceRecorder(self.n_joints)
+        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
         self.reset()
 
     # -- configuration -------------------------------------------------------------------------
@@ -166,7 +172,7 @@ class Simulation:
                 f"control_rate_hz = {config.control_rate_hz} Hz is not a whole number of "
                 f"MuJoCo steps of {timestep} s; use a rate that divides {1 / timestep:.0f} Hz"
             )
-        for name in ("actuator_lag_s", "measurement_delay_s", "noise_std_rad"):
+        for name in ("actuator_lag_s", "measurement_delay_s", "noise_std_rad", "sensor_noise_std"):
             value = getattr(config, name)
             if not (math.isfinite(value) and value >= 0):
                 raise LabError(f"{name} must be a finite value >= 0, got {value}")
@@ -193,6 +199,10 @@ class Simulation:
             self._noise_seed = config.seed
             self._rng = np.random.default_rng(config.seed)
             self._noise_block = np.zeros((0, self.n_joints))
+            self._sensor_rng = np.random.default_rng(config.seed + 1)
+        # A force that is no longer configured must stop acting.
+        self.data.xfrc_applied[:] = 0.0
+        self._site_forces = tuple(d for d in config.disturbances if isinstance(d, SiteForce))
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -234,18 +244,20 @@ class Simulation:
         mujoco.mj_forward(self.model, self.data)
         self.controller.reset()
         self._rng = np.random.default_rng(self._config.seed)
+        self._sensor_rng = np.random.default_rng(self._config.seed + 1)
         self._noise_block = np.zeros((0, self.n_joints))
         self._noise_index, self._noise_std = 0, 0.0
         self._tau_applied = [float(value) for value in self.initial_tau_nm]
-        self._measurements: collections.deque[tuple[np.ndarray, np.ndarray]] = collections.deque()
+        self._measurements: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]]
+        self._measurements = collections.deque()
         self._resize_delay_line()
-        self.recorder = TraceRecorder(self.n_joints)
+        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
         self._steps_done = 0
 
     def _resize_delay_line(self) -> None:
         # Holds the d most recent samples; step() appends the new one and takes the oldest,
         # so the controller sees the sample from d control periods ago (d = 0: the current one).
-        current = (self.q_rad, self.qd_rad_s)
+        current = (self.q_rad, self.qd_rad_s, self._sensor_sample())
         length = self._delay_steps
         while len(self._measurements) < length:
             self._measurements.appendleft(self._measurements[0] if self._measurements else current)
@@ -264,14 +276,19 @@ class Simulation:
         t = float(data.time)
         q_true = self._qpos[self._qpos_index].copy()
         qd_true = self._qvel[self._dof_index].copy()
-        self._measurements.append((q_true, qd_true))
-        q_delayed, qd_delayed = self._measurements.popleft()
+        sensors_true = self._sensor_sample()
+        self._measurements.append((q_true, qd_true, sensors_true))
+        q_delayed, qd_delayed, sensors_measured = self._measurements.popleft()
         q_measured = q_delayed
         if config.noise_std_rad > 0:
             q_measured = q_delayed + self._next_noise(config.noise_std_rad)
+        if config.sensor_noise_std > 0 and self.n_sensors:
+            sensors_measured = sensors_measured + self._sensor_rng.normal(
+                0.0, config.sensor_noise_std, self.n_sensors
+            )
         q_ref = self.reference.position_rad(t)
         observation = Observation(
-            t, q_measured, qd_delayed, q_ref, self.reference.velocity_rad_s(t)
+            t, q_measured, qd_delayed, q_ref, self.reference.velocity_rad_s(t), sensors_measured
         )
         command = self.controller.compute(observation)
         tau_command = command.tau.tolist()
@@ -285,11 +302,8 @@ class Simulation:
         tau_external = self._apply_disturbances(t)
         self._ctrl[:] = applied
         if self.record:
-            self.recorder.append(
-                t,
-                (q_true, q_measured, q_ref, qd_true, tuple(applied), tau_command, tau_external),
-                command.terms,
-            )
+            row = (q_true, q_measured, q_ref, qd_true, tuple(applied), tau_command, tau_external)
+            self.recorder.append(t, (*row, sensors_true) if self.n_sensors else row, command.terms)
         for _ in range(self._substeps):
             mujoco.mj_step(model, data)
         self._steps_done += 1
@@ -304,6 +318,10 @@ class Simulation:
             data, t + self.dt_s, config.limits, check_warnings, self._qpos, self._qvel
         )
 
+    def _sensor_sample(self) -> np.ndarray:
+        """The true sensor readings now (MuJoCo computes them during the last step)."""
+        return self.data.sensordata.copy() if self.n_sensors else self._no_sensors
+
     def _next_noise(self, std_rad: float) -> np.ndarray:
         """One sample of sensor noise [rad], shape (n,), drawn in blocks: a numpy call per control
         period would cost more than the physics (and drop the GIL a thousand times a second)."""
@@ -315,6 +333,8 @@ class Simulation:
         return sample
 
     def _apply_disturbances(self, t_s: float) -> np.ndarray:
+        """Apply this period's disturbances; return the joint torques they amount to [N·m]
+        (a site force counts as Jᵀ F)."""
         if not self._config.disturbances:
             return self._no_external
         external = np.zeros(self.n_joints)
@@ -322,10 +342,36 @@ class Simulation:
             if isinstance(disturbance, PayloadChange):
                 if t_s >= disturbance.time_s:
                     self.model.body_mass[self._body_id(disturbance.body)] = disturbance.mass_kg
-            else:
+            elif not isinstance(disturbance, SiteForce):
                 external[disturbance.joint] += disturbance.torque_at(t_s)
         self.data.qfrc_applied[self._dof_index] = external
+        if self._site_forces:
+            external = external + self._apply_site_forces(t_s)
         return external
+
+    def _apply_site_forces(self, t_s: float) -> np.ndarray:
+        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints."""
+        model, data = self.model, self.data
+        data.xfrc_applied[:] = 0.0
+        equivalent = np.zeros(model.nv)
+        for force in self._site_forces:
+            if not force.active_at(t_s):
+                continue
+            site = self._site_id(force.site)
+            body = int(model.site_bodyid[site])
+            f = np.asarray(force.force_n, dtype=float)
+            data.xfrc_applied[body, :3] += f
+            data.xfrc_applied[body, 3:] += np.cross(data.site_xpos[site] - data.xipos[body], f)
+            jacp = np.zeros((3, model.nv))
+            mujoco.mj_jacSite(model, data, jacp, None, site)
+            equivalent += jacp.T @ f
+        return equivalent[self._dof_index]
+
+    def _site_id(self, name: str) -> int:
+        try:
+            return int(self.model.site(name).id)
+        except KeyError:
+            raise LabError(f"the model has no site {name!r} to push on") from None
 
     def _body_id(self, name: str) -> int:
         body = self._body_ids.get(name)

@@ -6,7 +6,7 @@ import collections
 import csv
 import io
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,8 @@ class Trace:
         tau_command: Torque the controller commanded [N·m], shape (N, n).
         tau_external: External disturbance torque [N·m], shape (N, n).
         terms: Each controller term's contribution [N·m], name → shape (N, n).
+        sensors: The model's true ``sensordata`` each period (before delay and noise), shape
+            (N, nsensordata); (N, 0) if the model has no sensors.
     """
 
     t_s: np.ndarray
@@ -36,6 +38,7 @@ class Trace:
     tau_command: np.ndarray
     tau_external: np.ndarray
     terms: Mapping[str, np.ndarray]
+    sensors: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -56,6 +59,9 @@ class Trace:
         header = ["t_s"]
         for name, _ in named:
             header.extend([name] if n == 1 else [f"{name}[{j}]" for j in range(n)])
+        if self.sensors.shape[1]:
+            named.append(("sensor", self.sensors))
+            header.extend(f"sensor[{k}]" for k in range(self.sensors.shape[1]))
         table = np.hstack([self.t_s[:, None], *(values for _, values in named)])
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
@@ -74,8 +80,9 @@ class TraceRecorder:
 
     FIELDS = ("q", "q_measured", "q_ref", "qd", "tau", "tau_command", "tau_external")
 
-    def __init__(self, n_joints: int, max_samples: int | None = None) -> None:
+    def __init__(self, n_joints: int, max_samples: int | None = None, n_sensors: int = 0) -> None:
         self.n_joints = n_joints
+        self.n_sensors = n_sensors
         self._rows: collections.deque[tuple[float, tuple[object, ...], Mapping[str, np.ndarray]]]
         self._rows = collections.deque(maxlen=max_samples)
 
@@ -89,7 +96,8 @@ class TraceRecorder:
         terms: Mapping[str, np.ndarray],
     ) -> None:
         """Add one sample: the values named in ``FIELDS`` (arrays or lists the caller will not
-        mutate afterwards), in that order, and the controller's terms."""
+        mutate afterwards), in that order, then the sensor readings if ``n_sensors`` > 0, and
+        the controller's terms."""
         self._rows.append((t_s, values, terms))
 
     def clear(self) -> None:
@@ -112,4 +120,10 @@ class TraceRecorder:
             name: np.array([row[2].get(name, zero) for row in rows], dtype=float).reshape(count, n)
             for name in names
         }
-        return Trace(t_s=t_s, terms=terms, **columns)
+        width = self.n_sensors
+        sensors = (
+            np.array([row[1][len(self.FIELDS)] for row in rows], dtype=float).reshape(count, width)
+            if width
+            else np.zeros((count, 0))
+        )
+        return Trace(t_s=t_s, terms=terms, sensors=sensors, **columns)
