@@ -173,7 +173,7 @@ class TaskSpaceTarget:
     low_m: tuple[float, float, float]
     high_m: tuple[float, float, float]
 
-    def clamp(self, position_m: Sequence[float]) -> np.ndarray:
+    def clamp(self, position_m: Sequence[float] | np.ndarray) -> np.ndarray:
         """``position_m`` clamped into the box; a non-finite or misshapen value is a LabError."""
         position = np.asarray(position_m, dtype=float)
         if position.shape != (3,) or not np.all(np.isfinite(position)):

@@ -123,6 +123,42 @@ class ProtocolClient:
         """Send what a browser sends when a widget's value changes (no validation here)."""
         self.send(messages.GuiUpdateMessage(uuid, {"value": value}))
 
+    def drag_gizmo(self, name: str, positions: list[tuple[float, float, float]]) -> None:
+        """Drag the transform control ``name`` through ``positions`` [m], as a browser does:
+        drag start, one update per position, drag end."""
+        self.start_drag(name)
+        for position in positions:
+            self.move_gizmo(name, position)
+        self.end_drag(name)
+
+    def start_drag(self, name: str) -> None:
+        self.send(messages.TransformControlsDragStartMessage(name, self._owner_of(name)))
+
+    def end_drag(self, name: str) -> None:
+        self.send(messages.TransformControlsDragEndMessage(name, self._owner_of(name)))
+
+    def move_gizmo(self, name: str, position: tuple[float, float, float]) -> None:
+        """One transform-control update (no validation here: NaN goes out as NaN)."""
+        self.send(
+            messages.TransformControlsUpdateMessage(
+                name, (1.0, 0.0, 0.0, 0.0), position, self._owner_of(name)
+            )
+        )
+
+    def _owner_of(self, name: str) -> str:
+        """The scope (owner) viser stamped on the node ``name``; a browser echoes it back."""
+        message = self.wait_for(
+            lambda m: m.get("type") == "TransformControlsMessage" and m.get("name") == name
+        )
+        return str(message.get("owner", ""))
+
+    def click_button(self, uuid: str, value: str | None = None) -> None:
+        """What a browser sends when a button (or one of a button group's buttons) is clicked."""
+        if value is None:
+            self.send(messages.GuiUpdateMessage(uuid, {"value": True}))
+        else:
+            self.send(messages.GuiUpdateMessage(uuid, {"value": value}))
+
     def send(self, message: Any) -> None:
         self._connection.send(msgspec.msgpack.encode(message.as_serializable_dict()))
 

@@ -100,14 +100,23 @@ class ArmView:
 
     def show_push(self, origin_m: np.ndarray, direction: np.ndarray, visible: bool) -> None:
         """An arrow at ``origin_m`` along ``direction`` [m] (a push being applied), or hide it."""
-        name = "/push_arrow"
         if not visible:
-            self._client.scene.remove_by_name(name)
+            self._client.scene.remove_by_name("/push_arrow")
             return
+        self.show_arrow("/push_arrow", origin_m, direction, (230, 60, 40))
+
+    def show_arrow(
+        self,
+        name: str,
+        origin_m: np.ndarray,
+        vector_m: np.ndarray,
+        color: tuple[int, int, int],
+    ) -> None:
+        """Draw (or move) the arrow ``name`` from ``origin_m`` along ``vector_m`` [m]."""
         self._client.scene.add_arrows(
             name,
-            points=np.array([[origin_m, origin_m + direction]], dtype=np.float32),
-            colors=(230, 60, 40),
+            points=np.array([[origin_m, origin_m + vector_m]], dtype=np.float32),
+            colors=color,
             shaft_radius=0.012,
             head_radius=0.03,
             head_length=0.06,

@@ -38,8 +38,14 @@ from lab.server.report import (
     run_experiment,
 )
 from lab.server.scene import ArmView
+from lab.server.task_space import (
+    PUSH_DIRECTIONS,
+    TaskSpaceControls,
+    arrow_vector_m,
+    site_push,
+)
 from lab.server.widgets import ParamControls
-from lab.sim.disturbances import Push
+from lab.sim.disturbances import Push, SiteForce
 from lab.sim.divergence import Divergence
 from lab.sim.simulation import Simulation
 
@@ -57,6 +63,11 @@ CONTROL_PANEL_WIDTH_PX = 380
 REPORT_PANEL_WIDTH_PX = 560
 #: A live push lasts this long [s].
 LIVE_PUSH_DURATION_S = 0.15
+#: A Cartesian push (lessons with ``site_push``): force range [N] and duration range [s].
+SITE_PUSH_FORCE_RANGE_N = (0.0, 100.0)
+SITE_PUSH_DURATION_RANGE_S = (0.05, 5.0)
+#: Site forces the session itself applies (kept when a lesson rebuilds its disturbances).
+LIVE_SOURCES = ("push", "hand")
 
 
 @dataclasses.dataclass
@@ -107,6 +118,9 @@ class LessonSession:
         self._stop = threading.Event()
         self._last_report: RenderedReport | None = None
         self._push_strength_nm = 5.0
+        self._site_push_force_n = 20.0
+        self._site_push_duration_s = 1.0
+        self._site_push_direction = next(iter(PUSH_DIRECTIONS))
         self._push_shown = False
         self.experiment_results: dict[str, dict[str, Any]] = {}
         self._alert: tuple[float, str] = (0.0, "")
@@ -121,6 +135,7 @@ class LessonSession:
         self.simulation.record = False
         self._build_gui(lesson_names, on_pick_lesson)
         self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
+        self.task_space = TaskSpaceControls(client, lesson, self.simulation)
         self._push_site = _site_id(model, lesson.push_site)
         self.report_worker = ReportWorker(lesson, executor, self._show_report, self._show_error)
         self.report_worker.submit(self._params)
@@ -152,15 +167,18 @@ class LessonSession:
         with gui.add_folder("Actions"):
             buttons = gui.add_button_group("Run", options=("Reset", "New step", "Push"))
             buttons.on_click(lambda event: self._commands.put(str(event.target.value)))
-            push = gui.add_slider(
-                "push [N·m]",
-                min=-20.0,
-                max=20.0,
-                step=0.5,
-                initial_value=self._push_strength_nm,
-                hint=f"Torque of the Push button, held for {LIVE_PUSH_DURATION_S * 1000:.0f} ms",
-            )
-            push.on_update(lambda event: self._set_push_strength(event.target))
+            if lesson.site_push:
+                self._build_site_push(gui)
+            else:
+                push = gui.add_slider(
+                    "push [N·m]",
+                    min=-20.0,
+                    max=20.0,
+                    step=0.5,
+                    initial_value=self._push_strength_nm,
+                    hint=f"Torque of the Push button, held for {LIVE_PUSH_DURATION_S * 1000:.0f} ms",
+                )
+                push.on_update(lambda event: self._set_push_strength(event.target))
         specs = param_specs(lesson.params_type)
         values = params_as_dict(self._params)
         self.controls: dict[str, ParamControls] = {}
@@ -216,6 +234,62 @@ class LessonSession:
         main = gui.main_panel
         main.dock_left()
         main.set_width(CONTROL_PANEL_WIDTH_PX)
+
+    def _build_site_push(self, gui: viser.GuiApi) -> None:
+        """Force, direction and duration of the Push button, a Cartesian force at the tip."""
+        low_n, high_n = SITE_PUSH_FORCE_RANGE_N
+        low_s, high_s = SITE_PUSH_DURATION_RANGE_S
+        force = gui.add_slider(
+            "push force [N]",
+            min=low_n,
+            max=high_n,
+            step=1.0,
+            initial_value=self._site_push_force_n,
+            hint="Force of the Push button on the end effector (or drag the hand gizmo at the tip)",
+        )
+        direction = gui.add_dropdown(
+            "push direction",
+            options=tuple(PUSH_DIRECTIONS),
+            initial_value=self._site_push_direction,
+            hint="World direction of the push (the arm moves in the x–z plane)",
+        )
+        duration = gui.add_slider(
+            "push duration [s]",
+            min=low_s,
+            max=high_s,
+            step=0.05,
+            initial_value=self._site_push_duration_s,
+            hint="How long the Push button's force is held",
+        )
+        force.on_update(
+            lambda event: self._set_site_push("_site_push_force_n", event.target, low_n, high_n)
+        )
+        duration.on_update(
+            lambda event: self._set_site_push("_site_push_duration_s", event.target, low_s, high_s)
+        )
+
+        @direction.on_update
+        def _(event: Any) -> None:
+            value = event.target.value
+            if value in PUSH_DIRECTIONS:
+                self._site_push_direction = value
+            else:
+                event.target.value = self._site_push_direction
+
+    def _set_site_push(self, attribute: str, handle: Any, low: float, high: float) -> None:
+        """Clamp a push setting from the browser; refuse (and restore) a non-number."""
+        value = handle.value
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
+            handle.value = getattr(self, attribute)
+            return
+        clamped = min(max(float(value), low), high)
+        if clamped != value:
+            handle.value = clamped
+        setattr(self, attribute, clamped)
 
     def _build_sweep_tab(self, gui: viser.GuiApi) -> None:
         names = self.lesson.sweep_parameters
@@ -458,9 +532,10 @@ class LessonSession:
             with self._lock:
                 version, params = self._params_version, self._params
             if version != applied_version:
-                self.lesson.apply_params(simulation, params)
+                self._apply_params(simulation, params)
                 applied_version = version
             self._handle_commands(simulation, params, pacer)
+            self.task_space.apply(simulation)
             divergence: Divergence | None = None
             for _ in range(pacer.steps_due(frame_start)):
                 divergence = simulation.step()
@@ -480,6 +555,19 @@ class LessonSession:
             self.stats.frames += 1
             now = time.perf_counter()
             self._stop.wait(max(0.0, pacer.next_frame_s(now) - now))
+
+    def _apply_params(self, simulation: Simulation, params: Any) -> None:
+        """The lesson's live change, keeping the pushes and the hand force this tab applies."""
+        live = tuple(
+            d
+            for d in simulation.config.disturbances
+            if isinstance(d, SiteForce) and d.source in LIVE_SOURCES
+        )
+        self.lesson.apply_params(simulation, params)
+        missing = tuple(d for d in live if d not in simulation.config.disturbances)
+        if missing:
+            disturbances = (*simulation.config.disturbances, *missing)
+            simulation.config = dataclasses.replace(simulation.config, disturbances=disturbances)
 
     @staticmethod
     def _scope_sample(simulation: Simulation) -> tuple[float, float, float]:
@@ -510,17 +598,24 @@ class LessonSession:
         simulation.reference = fresh.reference
         simulation.config = fresh.config
         simulation.reset(fresh.initial_q_rad)
+        self.task_space.after_reset(simulation)
         self._scope.clear()
         pacer.restart(time.perf_counter())
 
     def _push(self, simulation: Simulation) -> None:
         now = simulation.time_s
-        push = Push(now, self._push_strength_nm, LIVE_PUSH_DURATION_S)
-        kept = tuple(
-            d
-            for d in simulation.config.disturbances
-            if not (isinstance(d, Push) and d.time_s + d.duration_s < now)
-        )
+        push: Push | SiteForce
+        if self.lesson.site_push:
+            push = site_push(
+                self.lesson.push_site,
+                now,
+                self._site_push_force_n,
+                self._site_push_direction,
+                self._site_push_duration_s,
+            )
+        else:
+            push = Push(now, self._push_strength_nm, LIVE_PUSH_DURATION_S)
+        kept = tuple(d for d in simulation.config.disturbances if not _expired_push(d, now))
         simulation.config = dataclasses.replace(simulation.config, disturbances=(*kept, push))
 
     def _recover(
@@ -546,12 +641,24 @@ class LessonSession:
         pushing = any(
             isinstance(d, Push) and d.torque_at(t) != 0 for d in simulation.config.disturbances
         )
-        self._draw_push(simulation, pushing)
+        site_force = np.zeros(3)
+        for d in simulation.config.disturbances:
+            if isinstance(d, SiteForce) and d.source in LIVE_SOURCES and d.active_at(t):
+                site_force += d.force_n
+        self._draw_push(simulation, pushing, site_force)
+        self.task_space.draw(simulation, self.view)
 
-    def _draw_push(self, simulation: Simulation, pushing: bool) -> None:
+    def _draw_push(self, simulation: Simulation, pushing: bool, site_force_n: np.ndarray) -> None:
+        """The push arrow: along the joint's tangent for a torque push, along the force for a
+        Cartesian one (ending at the tip, length per newton as the force arrows)."""
         if self._push_site is None:
             return
         data = simulation.data
+        if np.any(site_force_n):
+            vector = arrow_vector_m(site_force_n)
+            self.view.show_push(data.site_xpos[self._push_site] - vector, vector, True)
+            self._push_shown = True
+            return
         if not pushing:
             if self._push_shown:
                 self.view.show_push(np.zeros(3), np.zeros(3), False)
@@ -585,6 +692,15 @@ class LessonSession:
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
         self.report_worker.close()
+
+
+def _expired_push(disturbance: object, now_s: float) -> bool:
+    """A push (a joint torque pulse or a push button's site force) that is over."""
+    if isinstance(disturbance, Push) or (
+        isinstance(disturbance, SiteForce) and disturbance.source == "push"
+    ):
+        return disturbance.time_s + disturbance.duration_s < now_s
+    return False
 
 
 class _SessionClosed(Exception):

@@ -80,12 +80,15 @@ class SiteForce:
         force_n: Force (F_x, F_y, F_z) [N], world frame.
         duration_s: How long it acts [s]; ``math.inf`` = from ``time_s`` on.
         site: Name of the site in the MJCF.
+        source: Who applies it (e.g. ``"push"``, ``"hand"``, ``"load"``): lets a live session
+            replace its own forces and leave the others.
     """
 
     time_s: float
     force_n: tuple[float, float, float]
     duration_s: float = math.inf
     site: str = "ee"
+    source: str = "push"
 
     def active_at(self, t_s: float) -> bool:
         """Whether the force acts at time t."""

@@ -1,0 +1,261 @@
+"""Task-space interaction in one tab: the draggable target x_d, the hand that pushes the end
+effector, Cartesian push buttons' force, and live force arrows.
+
+Threads: viser calls the gizmo callbacks on its thread pool; they only store the newest
+(clamped) position under a lock. The session's simulation thread calls :meth:`apply` before it
+steps (delivering the target to the lesson, turning the hand drag into a spring force) and
+:meth:`draw` after (arrows, labels, gizmo placement). Nothing a browser sends reaches the
+simulation unchecked: positions are validated and clamped to the lesson's box, forces are capped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+from typing import Any
+
+import numpy as np
+import viser
+
+from lab.errors import LabError
+from lab.lesson import Lesson
+from lab.sim.disturbances import SiteForce
+from lab.sim.simulation import Simulation
+
+LOGGER = logging.getLogger("lab.server")
+
+#: Stiffness of the virtual spring between the dragged hand and the end effector [N/m].
+HAND_STIFFNESS_N_M = 150.0
+#: The hand's force is capped at this [N] (a student can't fling the arm through the floor).
+HAND_FORCE_LIMIT_N = 80.0
+#: Arrow length per newton [m/N], and the longest arrow drawn [m].
+ARROW_M_PER_N = 0.01
+ARROW_MAX_LENGTH_M = 0.6
+#: The push buttons' directions (world frame; the arm moves in the x–z plane).
+PUSH_DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "+x (away)": (1.0, 0.0, 0.0),
+    "−x (back)": (-1.0, 0.0, 0.0),
+    "+z (up)": (0.0, 0.0, 1.0),
+    "−z (down)": (0.0, 0.0, -1.0),
+}
+#: The ``source`` of the hand's site force.
+HAND_SOURCE = "hand"
+
+
+def site_push(
+    site: str, time_s: float, force_n: float, direction: str, duration_s: float
+) -> SiteForce:
+    """The push button's force: ``force_n`` [N] along a named direction for ``duration_s``."""
+    try:
+        unit = PUSH_DIRECTIONS[direction]
+    except KeyError:
+        raise LabError(
+            f"unknown push direction {direction!r}; valid: {', '.join(PUSH_DIRECTIONS)}"
+        ) from None
+    force = tuple(force_n * component for component in unit)
+    return SiteForce(time_s, (force[0], force[1], force[2]), duration_s, site)
+
+
+def hand_force_n(hand_m: np.ndarray, tip_m: np.ndarray) -> np.ndarray:
+    """The spring force of the dragged hand on the tip [N], capped at HAND_FORCE_LIMIT_N."""
+    force = HAND_STIFFNESS_N_M * (np.asarray(hand_m, dtype=float) - tip_m)
+    size = float(np.linalg.norm(force))
+    if size > HAND_FORCE_LIMIT_N:
+        force *= HAND_FORCE_LIMIT_N / size
+    return force
+
+
+def arrow_vector_m(force_n: np.ndarray) -> np.ndarray:
+    """The drawn arrow for a force: ARROW_M_PER_N long per newton, at most ARROW_MAX_LENGTH_M."""
+    vector = np.asarray(force_n, dtype=float) * ARROW_M_PER_N
+    length = float(np.linalg.norm(vector))
+    if length > ARROW_MAX_LENGTH_M:
+        vector *= ARROW_MAX_LENGTH_M / length
+    return vector
+
+
+class TaskSpaceControls:
+    """The target gizmo, the hand and the force arrows of one tab.
+
+    Args:
+        client: The tab.
+        lesson: Its lesson (``target``, ``site_push``, ``push_site``, ``force_arrows``).
+        simulation: The tab's simulation (read here for the initial gizmo poses only).
+    """
+
+    def __init__(
+        self, client: viser.ClientHandle, lesson: Lesson[Any, Any], simulation: Simulation
+    ) -> None:
+        self._client = client
+        self._lesson = lesson
+        self._lock = threading.Lock()
+        self._target_request: np.ndarray | None = None
+        self._hand_request: np.ndarray | None = None
+        self._hand_dragging = False
+        self._hand_force_n = np.zeros(3)
+        self._arrows_shown: set[str] = set()
+        self._site = _site_id(simulation, lesson.push_site)
+        self.target_gizmo: viser.TransformControlsHandle | None = None
+        self.hand_gizmo: viser.TransformControlsHandle | None = None
+        target = lesson.target
+        if target is not None:
+            low, high = target.low_m, target.high_m
+            self.target_gizmo = client.scene.add_transform_controls(
+                "/target_xd",
+                scale=0.18,
+                disable_rotations=True,
+                active_axes=(True, False, True),
+                translation_limits=((low[0], high[0]), (low[1], high[1]), (low[2], high[2])),
+                position=tuple(target.clamp(target.get(simulation))),
+            )
+            client.scene.add_label(
+                "/target_xd/label", "x_d (drag)", position=(0.0, 0.0, 0.07), anchor="bottom-left"
+            )
+
+            @self.target_gizmo.on_update
+            def _(event: Any) -> None:
+                self.receive_target(event.target.position)
+
+        if lesson.site_push and self._site is not None:
+            tip = simulation.data.site_xpos[self._site].copy()
+            self.hand_gizmo = client.scene.add_transform_controls(
+                "/hand",
+                scale=0.12,
+                disable_rotations=True,
+                active_axes=(True, False, True),
+                position=tuple(tip),
+                opacity=0.8,
+            )
+            client.scene.add_label(
+                "/hand/label", "drag to push", position=(0.0, 0.0, -0.05), anchor="top-left"
+            )
+
+            @self.hand_gizmo.on_update
+            def _(event: Any) -> None:
+                phase = getattr(event, "phase", "update")
+                if phase == "start":
+                    self._set_dragging(True)
+                self.receive_hand(event.target.position)
+                if phase == "end":
+                    self._set_dragging(False)
+
+    # -- viser's thread pool ------------------------------------------------------------------
+
+    def receive_target(self, raw: object) -> np.ndarray | None:
+        """A new x_d from the browser: validated and clamped, or refused (returns what is used)."""
+        target = self._lesson.target
+        if target is None:
+            return None
+        try:
+            position = target.clamp(raw)  # type: ignore[arg-type]
+        except (LabError, TypeError, ValueError) as error:
+            LOGGER.warning("refused target position %r: %s", raw, error)
+            return None
+        with self._lock:
+            self._target_request = position
+        return position
+
+    def receive_hand(self, raw: object) -> np.ndarray | None:
+        """A new hand position from the browser (finite 3-vector, else refused)."""
+        try:
+            position = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            LOGGER.warning("refused hand position %r", raw)
+            return None
+        with self._lock:
+            self._hand_request = np.clip(position, -5.0, 5.0)
+        return position
+
+    def _set_dragging(self, dragging: bool) -> None:
+        with self._lock:
+            self._hand_dragging = dragging
+            if not dragging:
+                self._hand_request = None
+
+    # -- the simulation thread ----------------------------------------------------------------
+
+    def apply(self, simulation: Simulation) -> None:
+        """Deliver the newest target and turn the hand drag into a force on the tip."""
+        with self._lock:
+            target, self._target_request = self._target_request, None
+            hand, dragging = self._hand_request, self._hand_dragging
+        if target is not None and self._lesson.target is not None:
+            self._lesson.target.set(simulation, target)
+        if self._site is None or not self._lesson.site_push:
+            return
+        force = np.zeros(3)
+        if dragging and hand is not None:
+            force = hand_force_n(hand, simulation.data.site_xpos[self._site])
+        if np.array_equal(force, self._hand_force_n):
+            return
+        self._hand_force_n = force
+        kept = tuple(d for d in simulation.config.disturbances if not _is_hand(d))
+        if np.any(force):
+            hand_force = SiteForce(
+                simulation.time_s,
+                (float(force[0]), float(force[1]), float(force[2])),
+                math.inf,
+                self._lesson.push_site,
+                HAND_SOURCE,
+            )
+            kept = (*kept, hand_force)
+        simulation.config = dataclasses.replace(simulation.config, disturbances=kept)
+
+    @property
+    def hand_force_n(self) -> np.ndarray:
+        """The force the hand applies now [N] (zero when not dragging)."""
+        return self._hand_force_n.copy()
+
+    def draw(self, simulation: Simulation, view: Any) -> None:
+        """The lesson's force arrows and labels; the hand gizmo follows the tip when let go."""
+        client = self._client
+        arrows = self._lesson.force_arrows(simulation) if self._lesson.force_arrows else ()
+        drawn: set[str] = set()
+        for arrow in arrows:
+            name = f"/forces/{arrow.name}"
+            vector = arrow_vector_m(arrow.force_n)
+            size_n = float(np.linalg.norm(arrow.force_n))
+            if size_n < 0.05:
+                continue
+            origin = np.asarray(arrow.origin_m, dtype=float)
+            view.show_arrow(name, origin, vector, arrow.color)
+            client.scene.add_label(
+                f"{name}_label",
+                f"{arrow.name} {size_n:.1f} N",
+                position=tuple(origin + vector),
+                anchor="bottom-left",
+            )
+            drawn.add(name)
+        for name in self._arrows_shown - drawn:
+            client.scene.remove_by_name(name)
+            client.scene.remove_by_name(f"{name}_label")
+        self._arrows_shown = drawn
+        if self.hand_gizmo is not None and self._site is not None:
+            with self._lock:
+                dragging = self._hand_dragging
+            if not dragging:
+                self.hand_gizmo.position = tuple(simulation.data.site_xpos[self._site])
+
+    def after_reset(self, simulation: Simulation) -> None:
+        """The simulation was rebuilt: drop the hand force, put the target gizmo on x_d."""
+        with self._lock:
+            self._hand_request, self._target_request = None, None
+        self._hand_force_n = np.zeros(3)
+        target = self._lesson.target
+        if target is not None and self.target_gizmo is not None:
+            self.target_gizmo.position = tuple(target.clamp(target.get(simulation)))
+
+
+def _is_hand(disturbance: object) -> bool:
+    return isinstance(disturbance, SiteForce) and disturbance.source == HAND_SOURCE
+
+
+def _site_id(simulation: Simulation, name: str) -> int | None:
+    try:
+        return int(simulation.model.site(name).id)
+    except KeyError:
+        return None

@@ -1,0 +1,181 @@
+"""The task-space controls of a tab: the x_d gizmo, the hand that pushes the tip, the Cartesian
+push button and the force arrows — driven over viser's protocol, checked on the server."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import task_space_probe
+from helpers import wait_until
+
+from lab.errors import LabError
+from lab.server.app import LabServer
+from lab.server.protocol_client import ProtocolClient
+from lab.server.session import LessonSession
+from lab.server.task_space import (
+    ARROW_MAX_LENGTH_M,
+    HAND_FORCE_LIMIT_N,
+    HAND_STIFFNESS_N_M,
+    arrow_vector_m,
+    hand_force_n,
+    site_push,
+)
+from lab.sim import SiteForce
+
+LESSONS = {"task_space_probe": task_space_probe.LESSON}
+
+
+@pytest.fixture(scope="module")
+def probe_server() -> Iterator[LabServer]:
+    server = LabServer(LESSONS, "task_space_probe", port=0, render_processes=0)
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def tab(probe_server: LabServer) -> Iterator[tuple[ProtocolClient, LessonSession]]:
+    before = set(probe_server.sessions)
+    client = ProtocolClient(probe_server.url)
+    wait_until(lambda: len(set(probe_server.sessions) - before) == 1, what="the tab's session")
+    (client_id,) = set(probe_server.sessions) - before
+    session = probe_server.sessions[client_id]
+    wait_until(lambda: session.stats.frames > 3, what="frames")
+    yield client, session
+    client.close()
+    wait_until(lambda: client_id not in probe_server.sessions, what="the session to close")
+
+
+def _x_d(session: LessonSession) -> np.ndarray:
+    controller = session.simulation.controller
+    return np.asarray(controller.x_d_m)  # type: ignore[attr-defined]
+
+
+def test_dragging_the_target_gizmo_moves_x_d_on_the_simulation(tab) -> None:
+    client, session = tab
+    client.wait_for(lambda m: m.get("name") == "/target_xd")
+    client.drag_gizmo("/target_xd", [(0.55, 0.0, 0.75), (0.6, 0.0, 0.8)])
+    wait_until(lambda: np.allclose(_x_d(session), (0.6, 0.0, 0.8)), what="x_d to follow")
+
+
+@pytest.mark.parametrize(
+    ("sent", "expected"),
+    [((5.0, 3.0, -9.0), (0.8, 0.0, 0.4)), ((0.1, -1.0, 2.0), (0.2, 0.0, 1.1))],
+)
+def test_a_target_outside_the_box_is_clamped_into_it(tab, sent, expected) -> None:
+    client, session = tab
+    client.wait_for(lambda m: m.get("name") == "/target_xd")
+    client.move_gizmo("/target_xd", sent)
+    wait_until(lambda: np.allclose(_x_d(session), expected), what=f"x_d clamped to {expected}")
+
+
+def test_a_non_finite_target_is_refused_and_x_d_kept(tab) -> None:
+    client, session = tab
+    client.wait_for(lambda m: m.get("name") == "/target_xd")
+    client.move_gizmo("/target_xd", (0.5, 0.0, 0.9))
+    wait_until(lambda: np.allclose(_x_d(session), (0.5, 0.0, 0.9)), what="a good x_d")
+    client.move_gizmo("/target_xd", (math.nan, 0.0, 0.9))
+    client.move_gizmo("/target_xd", (math.inf, 0.0, 0.9))
+    frames = session.stats.frames
+    wait_until(lambda: session.stats.frames > frames + 5, what="frames after the bad values")
+    np.testing.assert_allclose(_x_d(session), (0.5, 0.0, 0.9))
+    assert session.simulation.time_s > 0 and np.all(np.isfinite(session.simulation.q_rad))
+
+
+def test_dragging_the_hand_pushes_the_tip_with_a_spring_force_that_stops_on_release(tab) -> None:
+    client, session = tab
+    client.wait_for(lambda m: m.get("name") == "/hand")
+    simulation = session.simulation
+    client.start_drag("/hand")
+    tip = simulation.data.site_xpos[simulation.model.site("ee").id].copy()
+    hand = (float(tip[0]) + 0.1, 0.0, float(tip[2]))
+    client.move_gizmo("/hand", hand)
+
+    def hand_forces() -> list[SiteForce]:
+        return [
+            d
+            for d in simulation.config.disturbances
+            if isinstance(d, SiteForce) and d.source == "hand"
+        ]
+
+    wait_until(lambda: len(hand_forces()) == 1, what="the hand's force")
+    force = np.array(hand_forces()[0].force_n)
+    assert force[0] > 0.5 * HAND_STIFFNESS_N_M * 0.1, f"pulling +x, got {force} N"
+    wait_until(
+        lambda: any(m.get("name") == "/push_arrow" for m in client.messages()),
+        what="the push arrow",
+    )
+    client.end_drag("/hand")
+    wait_until(lambda: not hand_forces(), what="the hand's force to stop on release")
+    np.testing.assert_array_equal(session.task_space.hand_force_n, 0.0)
+
+
+def test_the_hand_force_is_capped_however_far_the_hand_is_dragged() -> None:
+    force = hand_force_n(np.array([100.0, 0.0, 0.0]), np.zeros(3))
+    assert np.linalg.norm(force) == pytest.approx(HAND_FORCE_LIMIT_N)
+    np.testing.assert_allclose(
+        hand_force_n(np.array([0.0, 0.0, 0.1]), np.zeros(3)), (0.0, 0.0, HAND_STIFFNESS_N_M * 0.1)
+    )
+
+
+def test_the_push_button_applies_a_site_force_along_the_chosen_direction(tab) -> None:
+    client, session = tab
+    force = client.gui_uuid("push force")
+    direction = client.gui_uuid("push direction")
+    client.send_gui_value(force, 1e6)  # clamped to the slider's range
+    client.send_gui_value(direction, "−z (down)")
+    wait_until(lambda: session._site_push_direction == "−z (down)", what="the direction")
+    client.send_gui_value(direction, "sideways")  # refused: the direction stays
+    wait_until(lambda: session._site_push_force_n == 100.0, what="the force to be clamped")
+    client.click_button(client.gui_uuid("Run"), "Push")
+
+    def pushes() -> list[SiteForce]:
+        return [
+            d
+            for d in session.simulation.config.disturbances
+            if isinstance(d, SiteForce) and d.source == "push"
+        ]
+
+    wait_until(lambda: len(pushes()) >= 1, what="the push")
+    np.testing.assert_allclose(pushes()[-1].force_n, (0.0, 0.0, -100.0))
+
+
+def test_a_lesson_that_rebuilds_its_config_keeps_the_tabs_live_push(tab) -> None:
+    client, session = tab
+    session._commands.put("Push")
+    wait_until(
+        lambda: any(isinstance(d, SiteForce) for d in session.simulation.config.disturbances),
+        what="the push",
+    )
+    client.send_gui_value(client.gui_uuid("Kp"), 80.0)  # the probe's apply_params drops all
+    wait_until(lambda: session.params.kp == 80.0, what="Kp")
+    frames = session.stats.frames
+    wait_until(lambda: session.stats.frames > frames + 3, what="frames after the change")
+    assert any(isinstance(d, SiteForce) for d in session.simulation.config.disturbances)
+
+
+def test_the_force_arrows_are_drawn_with_their_size_in_newtons(tab) -> None:
+    client, session = tab
+    session._commands.put("Push")
+    message = client.wait_for(
+        lambda m: (
+            m.get("type") == "LabelMessage"
+            and str(m.get("name", "")).startswith("/forces/measured")
+            and " N" in str((m.get("props") or {}).get("text", ""))
+        ),
+    )
+    assert "measured" in message["props"]["text"]
+
+
+def test_arrows_are_scaled_per_newton_and_capped() -> None:
+    np.testing.assert_allclose(arrow_vector_m(np.array([10.0, 0.0, 0.0])), (0.1, 0.0, 0.0))
+    assert np.linalg.norm(arrow_vector_m(np.array([0.0, 0.0, 1e4]))) == pytest.approx(
+        ARROW_MAX_LENGTH_M
+    )
+
+
+def test_an_unknown_push_direction_is_a_clear_error() -> None:
+    with pytest.raises(LabError, match="unknown push direction 'up'"):
+        site_push("ee", 0.0, 10.0, "up", 1.0)
