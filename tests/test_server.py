@@ -331,13 +331,19 @@ def test_an_experiment_runs_from_its_button_with_a_progress_bar(render_processes
             )
             assert session.experiment_results["double"] == {"twice_kp": 40.0}
             bar = session.experiment_widgets["double"]["progress"]
-            updates = [
-                m["updates"]["value"]
-                for m in tab.messages()[start:]
-                if m.get("type") == "GuiUpdateMessage"
-                and m["uuid"] == bar._impl.uuid
-                and "value" in m["updates"]
-            ]
+
+            def bar_updates() -> list[float]:
+                return [
+                    m["updates"]["value"]
+                    for m in tab.messages()[start:]
+                    if m.get("type") == "GuiUpdateMessage"
+                    and m["uuid"] == bar._impl.uuid
+                    and "value" in m["updates"]
+                ]
+
+            # The widgets' messages go out in viser's next send window, after the result is in.
+            wait_until(lambda: 100.0 in bar_updates(), what="the progress bar to fill")
+            updates = bar_updates()
             assert updates and updates[-1] == 100.0, f"the progress bar should end full: {updates}"
             assert updates == sorted(updates), f"progress must only grow: {updates}"
             assert "**40**" in session.experiment_widgets["double"]["result"].content
