@@ -66,6 +66,8 @@ LIVE_PUSH_DURATION_S = 0.15
 #: A Cartesian push (lessons with ``site_push``): force range [N] and duration range [s].
 SITE_PUSH_FORCE_RANGE_N = (0.0, 100.0)
 SITE_PUSH_DURATION_RANGE_S = (0.05, 5.0)
+#: Where a Cartesian push's arrow starts, relative to the tip [m] (towards the camera).
+PUSH_ARROW_OFFSET_M = np.array([0.0, -0.08, 0.0])
 #: Site forces the session itself applies (kept when a lesson rebuilds its disturbances).
 LIVE_SOURCES = ("push", "hand")
 
@@ -655,8 +657,11 @@ class LessonSession:
             return
         data = simulation.data
         if np.any(site_force_n):
+            # From the tip along the force, set off towards the camera (−y) so that neither the
+            # arm nor the lesson's own force arrows at the tip hide it.
             vector = arrow_vector_m(site_force_n)
-            self.view.show_push(data.site_xpos[self._push_site] - vector, vector, True)
+            origin = data.site_xpos[self._push_site] + PUSH_ARROW_OFFSET_M
+            self.view.show_push(origin, vector, True)
             self._push_shown = True
             return
         if not pushing:
