@@ -199,6 +199,59 @@ class ForceArrow:
 
 
 @dataclass(frozen=True)
+class ScopeSeries:
+    """One trace of the live scope.
+
+    Attributes:
+        label: Legend text with its unit, e.g. ``"x [m]"``.
+        side: ``"left"`` or ``"right"``: the axis it is read against.
+        color: CSS colour.
+        dashed: Drawn dashed (a reference).
+    """
+
+    label: str
+    side: str = "left"
+    color: str = "#ff7f0e"
+    dashed: bool = False
+
+
+@dataclass(frozen=True)
+class LiveScope:
+    """What the browser's live scope plots, sampled from the running simulation.
+
+    Attributes:
+        series: The traces, in the order ``sample`` returns their values.
+        sample: ``(simulation) -> values``, one float per series (called ~100×/s).
+        left_label: Left axis title with unit.
+        right_label: Right axis title with unit ("" = no right axis).
+    """
+
+    series: tuple[ScopeSeries, ...]
+    sample: Callable[[Simulation], tuple[float, ...]]
+    left_label: str
+    right_label: str = ""
+
+
+def _joint_scope_sample(simulation: Simulation) -> tuple[float, ...]:
+    q = simulation.data.qpos[simulation.qpos_index]
+    q_ref = simulation.reference.position_rad(simulation.time_s)
+    return (math.degrees(float(q[0])), math.degrees(float(q_ref[0])), float(simulation.tau_nm[0]))
+
+
+#: The default live scope: the first joint's angle, its reference and its torque.
+JOINT_SCOPE = LiveScope(
+    series=(
+        ScopeSeries("q [deg]", "left", "#ff7f0e"),
+        ScopeSeries("q_ref [deg]", "left", "#777777", dashed=True),
+        ScopeSeries("τ [N·m]", "right", "#111111"),
+    ),
+    sample=_joint_scope_sample,
+    left_label="angle [deg]",
+    right_label="torque [N·m]",
+)
+
+
+@dataclass(frozen=True)
 class Lesson(Generic[P, M]):
     """A lesson's declaration.
 
@@ -226,6 +279,7 @@ class Lesson(Generic[P, M]):
             of a torque on the first joint.
         target: A draggable end-effector target (see :class:`TaskSpaceTarget`), or None.
         force_arrows: ``(simulation) -> arrows`` drawn live in the 3D view, or None.
+        scope: What the live scope plots (default: the first joint, its reference, its torque).
         divergence_hint: What to try when the loop goes unstable (shown to the student).
         experiments: One-button experiments shown in their own tab (see :class:`Experiment`).
         headless_defaults: Parameter values ``robot-lab run`` uses unless ``--set`` overrides
@@ -253,6 +307,7 @@ class Lesson(Generic[P, M]):
     site_push: bool = False
     target: TaskSpaceTarget | None = None
     force_arrows: Callable[[Simulation], Sequence[ForceArrow]] | None = None
+    scope: LiveScope = JOINT_SCOPE
     divergence_hint: str = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()

@@ -14,7 +14,14 @@ from matplotlib.figure import Figure
 
 from lab.controllers import Command, Observation
 from lab.controllers.gravity import GravityModel
-from lab.lesson import ForceArrow, Lesson, LessonRun, TaskSpaceTarget
+from lab.lesson import (
+    ForceArrow,
+    Lesson,
+    LessonRun,
+    LiveScope,
+    ScopeSeries,
+    TaskSpaceTarget,
+)
 from lab.parameters import slider
 from lab.sim import Simulation, SimulationConfig, StepReference
 
@@ -85,6 +92,19 @@ def arrows(simulation: Simulation) -> list[ForceArrow]:
     return [ForceArrow("measured", data.site_xpos[site].copy(), -world, (40, 120, 255))]
 
 
+def tip_sample(simulation: Simulation) -> tuple[float, ...]:
+    tip = simulation.data.site_xpos[simulation.model.site("ee").id]
+    return (float(tip[0]), float(tip[2]), float(np.linalg.norm(simulation.data.xfrc_applied)))
+
+
+SCOPE = LiveScope(
+    (ScopeSeries("x [m]"), ScopeSeries("z [m]", color="#1f77b4"), ScopeSeries("|F| [N]", "right")),
+    tip_sample,
+    left_label="tip position [m]",
+    right_label="force [N]",
+)
+
+
 def measure(params: Params, result) -> Metrics:  # type: ignore[no-untyped-def]
     return Metrics(float(result.trace.q[-1, 0]) if len(result.trace) else float("nan"))
 
@@ -112,6 +132,7 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     site_push=True,
     target=TaskSpaceTarget(get_target, set_target, (0.2, 0.0, 0.4), (0.8, 0.0, 1.1)),
     force_arrows=arrows,
+    scope=SCOPE,
     camera_position=(0.4, -2.2, 1.0),
     camera_look_at=(0.4, 0.0, 0.8),
 )

@@ -179,3 +179,15 @@ def test_arrows_are_scaled_per_newton_and_capped() -> None:
 def test_an_unknown_push_direction_is_a_clear_error() -> None:
     with pytest.raises(LabError, match="unknown push direction 'up'"):
         site_push("ee", 0.0, 10.0, "up", 1.0)
+
+
+def test_a_lesson_declares_what_its_live_scope_plots(tab) -> None:
+    client, session = tab
+    message = client.wait_for(lambda m: "series" in (m.get("props") or {}))
+    labels = [series["label"] for series in message["props"]["series"]]
+    assert labels == ["t [s]", "x [m]", "z [m]", "|F| [N]"]
+    axes = [axis.get("label") for axis in message["props"]["axes"]]
+    assert axes == ["time [s]", "tip position [m]", "force [N]"]
+    wait_until(lambda: len(session._scope) > 10, what="scope samples")
+    sample = session._scope[-1]
+    assert len(sample) == 4 and 0.0 < sample[1] < 1.0, f"t, x, z, |F|: {sample}"

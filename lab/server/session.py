@@ -126,9 +126,7 @@ class LessonSession:
         self._push_shown = False
         self.experiment_results: dict[str, dict[str, Any]] = {}
         self._alert: tuple[float, str] = (0.0, "")
-        self._scope: deque[tuple[float, float, float, float]] = deque(
-            maxlen=int(SCOPE_WINDOW_S / SCOPE_SAMPLE_S)
-        )
+        self._scope: deque[tuple[float, ...]] = deque(maxlen=int(SCOPE_WINDOW_S / SCOPE_SAMPLE_S))
         self._frame_period_s = 1.0 / frame_rate_hz
         self._executor = executor
         self._progress_queues = progress_queues or ProgressQueues(cross_process=False)
@@ -202,25 +200,38 @@ class LessonSession:
                 format="jpeg",
                 jpeg_quality=88,
             )
-            self.scope = gui.add_uplot(
-                data=(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)),
-                series=(
-                    {"label": "t [s]"},
-                    {"label": "q [deg]", "stroke": "#ff7f0e", "width": 2, "scale": "deg"},
+            scope = lesson.scope
+            series: list[dict[str, Any]] = [{"label": "t [s]"}]
+            for trace in scope.series:
+                entry: dict[str, Any] = {
+                    "label": trace.label,
+                    "stroke": trace.color,
+                    "width": 2 if trace.side == "left" and not trace.dashed else 1.5,
+                    "scale": trace.side,
+                }
+                if trace.dashed:
+                    entry["dash"] = (6.0, 4.0)
+                series.append(entry)
+            axes: list[dict[str, Any]] = [
+                {"label": "time [s]"},
+                {"scale": "left", "label": scope.left_label},
+            ]
+            scales: dict[str, Any] = {"x": {"time": False}, "left": {"auto": True}}
+            if scope.right_label:
+                axes.append(
                     {
-                        "label": "q_ref [deg]",
-                        "stroke": "#777777",
-                        "dash": (6.0, 4.0),
-                        "scale": "deg",
-                    },
-                    {"label": "τ [N·m]", "stroke": "#111111", "scale": "nm"},
-                ),
-                scales={"x": {"time": False}, "deg": {"auto": True}, "nm": {"auto": True}},
-                axes=(
-                    {"label": "time [s]"},
-                    {"scale": "deg", "label": "angle [deg]"},
-                    {"scale": "nm", "side": 1, "label": "torque [N·m]", "grid": {"show": False}},
-                ),
+                        "scale": "right",
+                        "side": 1,
+                        "label": scope.right_label,
+                        "grid": {"show": False},
+                    }
+                )
+                scales["right"] = {"auto": True}
+            self.scope = gui.add_uplot(
+                data=tuple(np.zeros(2) for _ in series),
+                series=tuple(series),  # type: ignore[arg-type]
+                scales=scales,
+                axes=tuple(axes),  # type: ignore[arg-type]
                 title="Live scope",
                 aspect=2.2,
             )
@@ -571,15 +582,8 @@ class LessonSession:
             disturbances = (*simulation.config.disturbances, *missing)
             simulation.config = dataclasses.replace(simulation.config, disturbances=disturbances)
 
-    @staticmethod
-    def _scope_sample(simulation: Simulation) -> tuple[float, float, float]:
-        q = simulation.data.qpos[simulation.qpos_index]
-        q_ref = simulation.reference.position_rad(simulation.time_s)
-        return (
-            math.degrees(float(q[0])),
-            math.degrees(float(q_ref[0])),
-            float(simulation.tau_nm[0]),
-        )
+    def _scope_sample(self, simulation: Simulation) -> tuple[float, ...]:
+        return self.lesson.scope.sample(simulation)
 
     def _handle_commands(self, simulation: Simulation, params: Any, pacer: RealTimePacer) -> None:
         while True:
