@@ -55,20 +55,26 @@ def test_the_page_loads_and_draws_the_arm_where_the_camera_sees_it(page, server:
     session = latest_session(server)
     wait_until(lambda: session.stats.frames > 10, 20, "live frames")
     page.wait_for_selector("canvas", timeout=20_000)
-    time.sleep(3.0)  # software WebGL draws a few frames per second
     camera = session.client.camera
     canvas = page.locator("canvas").first
-    shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB"), dtype=float)
-    scale = shot.shape[1] / camera.image_width  # device pixels per CSS pixel
     data = session.simulation.data
     model = session.model
     pedestal = data.geom_xpos[model.geom("pedestal").id]
-    u, v = project(camera, pedestal)
-    row, col = int(v * scale), int(u * scale)
-    assert 0 <= row < shot.shape[0] and 0 <= col < shot.shape[1], (
-        f"the pedestal projects off the canvas: {u:.0f}, {v:.0f}"
-    )
-    patch = shot[row - 3 : row + 4, col - 3 : col + 4].reshape(-1, 3)
+    # Software WebGL draws a few frames per second, slower on a busy machine: look again until
+    # the arm has been drawn (or give up after 30 s and let the assertions say what is seen).
+    deadline = time.perf_counter() + 30.0
+    while True:
+        time.sleep(1.0)
+        shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB"), dtype=float)
+        scale = shot.shape[1] / camera.image_width  # device pixels per CSS pixel
+        u, v = project(camera, pedestal)
+        row, col = int(v * scale), int(u * scale)
+        assert 0 <= row < shot.shape[0] and 0 <= col < shot.shape[1], (
+            f"the pedestal projects off the canvas: {u:.0f}, {v:.0f}"
+        )
+        patch = shot[row - 3 : row + 4, col - 3 : col + 4].reshape(-1, 3)
+        if patch.mean() < 130 or time.perf_counter() > deadline:
+            break
     sky = shot[5:15, 5:15].reshape(-1, 3)
     assert patch.mean() < 130, (
         f"the dark pedestal should be drawn at ({u:.0f}, {v:.0f}); pixels there average {patch.mean():.0f}"
@@ -118,3 +124,52 @@ def test_moving_the_kp_slider_redraws_the_report_plot(page, server: LabServer) -
     # Latest value wins: whatever was skipped during the key presses, the final plot is Kp = 30.
     wait_until(final_report_shown, 20, "the report of Kp = 30 in the page")
     assert session.stats.reports > reports
+
+
+@pytest.fixture(scope="module")
+def task_space_server():
+    import task_space_probe
+
+    lab_server = LabServer(
+        {"task_space_probe": task_space_probe.LESSON}, "task_space_probe", port=0
+    )
+    yield lab_server
+    lab_server.stop()
+
+
+def test_dragging_the_target_gizmo_with_the_mouse_moves_x_d_and_stays_in_its_box(
+    browser, task_space_server: LabServer
+) -> None:
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    try:
+        page.goto(task_space_server.url)
+        wait_until(lambda: latest_session(task_space_server) is not None, 20, "the tab's session")
+        session = latest_session(task_space_server)
+        wait_until(lambda: session.stats.frames > 10, 20, "live frames")
+        page.wait_for_selector("canvas", timeout=20_000)
+        time.sleep(3.0)  # software WebGL draws a few frames per second
+        camera = session.client.camera
+        box = page.locator("canvas").first.bounding_box()
+        start = session.simulation.controller.x_d_m.copy()
+        # Grab the gizmo's x arrow (it points along +x from x_d) and pull it 80 px along +x.
+        u, v = project(camera, start + np.array([0.15, 0.0, 0.0]))
+        x = box["x"] + u * box["width"] / camera.image_width
+        y = box["y"] + v * box["height"] / camera.image_height
+        page.mouse.move(x, y)
+        page.mouse.down()
+        for k in range(10):
+            page.mouse.move(x + 8 * (k + 1), y)
+            time.sleep(0.05)
+        page.mouse.up()
+        target = task_space_server.lessons["task_space_probe"].target
+        wait_until(
+            lambda: session.simulation.controller.x_d_m[0] > start[0] + 0.05,
+            10,
+            "x_d to move along +x with the drag",
+        )
+        moved = session.simulation.controller.x_d_m
+        assert moved[0] <= target.high_m[0] + 1e-9, f"x_d left its box: {moved}"
+        assert moved[2] == pytest.approx(start[2], abs=0.02), "an x drag must not move z"
+    finally:
+        context.close()
