@@ -31,7 +31,7 @@ PROGRESS_FROM_S = 30.0
 
 
 def _print_progress(fraction: float) -> None:
-    print(f"\rsimulating… {100 * fraction:3.0f} %", end="", file=sys.stderr, flush=True)
+    print(f"\rrunning… {100 * fraction:3.0f} %", end="", file=sys.stderr, flush=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -143,7 +143,12 @@ def _run(args: argparse.Namespace) -> int:
     params = dataclasses.replace(lesson.default_params(), **values)
     duration_s = _parse_duration(args.duration)
     simulated_s = duration_s if duration_s is not None else lesson.duration_s
-    progress = _print_progress if simulated_s >= PROGRESS_FROM_S else None
+    from lab.lesson import measure_reports_progress
+
+    slow = simulated_s >= PROGRESS_FROM_S or (
+        bool(lesson.headless_defaults) and measure_reports_progress(lesson.measure)
+    )
+    progress = _print_progress if slow else None
     run = run_lesson(lesson, params, duration_s, progress=progress)
     if progress is not None:
         print(file=sys.stderr)

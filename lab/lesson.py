@@ -7,6 +7,8 @@ functions, and exposes them as one :class:`Lesson`. Nothing here imports viser o
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -265,7 +267,9 @@ class Lesson(Generic[P, M]):
         duration_s: Default length of a headless run [s].
         build_simulation: ``(model, params) -> Simulation`` at rest at the start.
         apply_params: ``(simulation, params) -> None``: change a live simulation in place.
-        measure: ``(params, result) -> metrics``.
+        measure: ``(params, result) -> metrics``. A measure that runs more experiments of
+            its own (a relay test, a chirp) may take a keyword ``progress`` (a callback of the
+            fraction done, 0–1), and :func:`run_lesson` will report through it.
         challenges: The lesson's challenges.
         draw_report: ``(figure, run) -> None``: draw the report onto a given figure.
         sweep_metrics: Metric fields a parameter sweep plots (name, label with unit).
@@ -319,6 +323,19 @@ class Lesson(Generic[P, M]):
         return load_model(self.model_file)
 
 
+#: Where a measurement's own progress starts on the bar of a run (see :func:`run_lesson`).
+MEASURE_START = 0.2
+
+
+@functools.cache
+def measure_reports_progress(measure: Callable[..., Any]) -> bool:
+    """Whether a lesson's ``measure`` takes a ``progress`` keyword."""
+    try:
+        return "progress" in inspect.signature(measure).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def run_lesson(
     lesson: Lesson[P, M],
     params: P,
@@ -329,8 +346,21 @@ def run_lesson(
     """Run a lesson headless from rest and measure it."""
     model = model if model is not None else lesson.load_model()
     simulation = lesson.build_simulation(model, params)
-    result = simulation.run(duration_s if duration_s is not None else lesson.duration_s, progress)
-    metrics = lesson.measure(params, result)
+    duration = duration_s if duration_s is not None else lesson.duration_s
+    if progress is not None and measure_reports_progress(lesson.measure):
+        # The measurement runs its own experiments: the run is the first fifth of the bar.
+        report = progress
+        result = simulation.run(duration, lambda fraction: report(MEASURE_START * fraction))
+        measure: Any = lesson.measure
+        metrics = measure(
+            params,
+            result,
+            progress=lambda fraction: report(MEASURE_START + (1 - MEASURE_START) * fraction),
+        )
+        progress(1.0)
+    else:
+        result = simulation.run(duration, progress)
+        metrics = lesson.measure(params, result)
     challenges = tuple(
         ChallengeResult(
             c.name, c.title, c.spec, (not result.diverged) and bool(c.check(params, metrics))

@@ -390,8 +390,11 @@ def step_summary(trace: Trace, step_time_s: float, q0: float, target: float) -> 
     }
 
 
-def measure(params: Params, result: SimulationResult) -> Metrics:
-    """The live step's metrics; with ``measure_on_sim`` also the relay's Ku, Tu and every rule."""
+def measure(
+    params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+) -> Metrics:
+    """The live step's metrics; with ``measure_on_sim`` also the relay's Ku, Tu and every rule
+    (the relay is the first tenth of ``progress``, the rules the rest)."""
     plant = plant_of(params)
     ku_model, tu_model = ultimate_model(plant)
     gains = rule_gains(ku_model, tu_model, fopdt_model(plant).tangent, params.kp)
@@ -406,7 +409,15 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     if params.measure_on_sim:
         relay = run_relay(params)
         ku, tu = relay.ku, relay.tu
-        compared = {rule: _json_ready(summary) for rule, (summary, _) in compare(params).items()}
+        rules_progress = None
+        if progress is not None:
+            report = progress
+            report(0.1)
+            rules_progress = lambda fraction: report(0.1 + 0.9 * fraction)  # noqa: E731
+        compared = {
+            rule: _json_ready(summary)
+            for rule, (summary, _) in compare(params, rules_progress).items()
+        }
     return Metrics(
         **step,
         ku_model=ku_model,

@@ -247,3 +247,39 @@ def test_serve_on_a_busy_port_exits_2_naming_the_port() -> None:
         and "busy" in result.stderr
         and "Traceback" not in result.stderr
     )
+
+
+def test_a_run_whose_measurement_runs_a_chirp_shows_its_progress_on_stderr(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code = main(
+        ["run", "frequency_response", "--json", "--set", "chirp_duration_s=5",
+         "--set", "chirp_start_hz=2"]
+    )  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0
+    shown = [int(line.split()[1]) for line in captured.err.split("\r") if "running…" in line]
+    assert shown and shown == sorted(shown) and shown[-1] == 100, f"progress shown: {shown}"
+    assert any(0 < value < 100 for value in shown), "some progress before the end"
+    assert json.loads(captured.out)["chirp"], "the chirp's estimate is in the JSON"
+
+
+def test_a_measurement_that_reports_progress_continues_the_runs_bar() -> None:
+    import dataclasses
+
+    from lab.lesson import MEASURE_START, run_lesson
+
+    def measure_in_steps(params, result, progress=None):  # type: ignore[no-untyped-def]
+        for k in range(1, 5):
+            if progress is not None:
+                progress(k / 4)
+        return LESSON.measure(params, result)
+
+    lesson = dataclasses.replace(LESSON, measure=measure_in_steps)
+    seen: list[float] = []
+    run_lesson(lesson, lesson.default_params(), 0.3, progress=seen.append)
+    assert seen == sorted(seen) and seen[-1] == 1.0
+    assert max(v for v in seen if v <= MEASURE_START) == pytest.approx(MEASURE_START)
+    assert [v for v in seen if v > MEASURE_START][:4] == pytest.approx(
+        [MEASURE_START + (1 - MEASURE_START) * k / 4 for k in range(1, 5)]
+    )
