@@ -196,7 +196,7 @@ class LessonSession:
         with panel.add_tab("Report", viser.Icon.CHART_LINE):
             self.report_image = gui.add_image(
                 np.full((500, 800, 3), 255, dtype=np.uint8),
-                label="step response (headless run of the current settings)",
+                label="report: a headless run of the current settings",
                 format="jpeg",
                 jpeg_quality=88,
             )
