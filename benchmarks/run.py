@@ -211,6 +211,51 @@ def report_breakdown(reps: int = 8) -> None:
     print(f"  server-side report pipeline (in-process, no server, median of {reps}): {parts}")
 
 
+# -- benchmark 4: every lesson's headless run, report and graded run ---------------------------
+
+
+def bench_lessons(summary: Summary, rounds: int = 5) -> None:
+    """Per lesson: the real-time factor of its default run, the report's draw + rasterise time
+    (what every slider change costs in the render process), and the wall time of the graded
+    ``robot-lab run`` (with its headless extras: relay test, chirp, controller comparison)."""
+    import dataclasses
+
+    from lab.lesson import run_lesson
+    from lab.plots.render import figure_to_rgb, new_figure
+    from lessons import LESSONS
+
+    section(f"4. Every lesson: run, report and graded run (median of {rounds})")
+    figure = new_figure()
+    for name, lesson in LESSONS.items():
+        model = lesson.load_model()
+        params = lesson.default_params()
+        run_lesson(lesson, params, model=model)  # warm-up
+        rtf, draw, graded = [], [], []
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            run = run_lesson(lesson, params, model=model)
+            t1 = time.perf_counter()
+            lesson.draw_report(figure, run)
+            figure_to_rgb(figure)
+            t2 = time.perf_counter()
+            rtf.append(lesson.duration_s / (t1 - t0))
+            draw.append(t2 - t1)
+        if lesson.headless_defaults:
+            extras = dataclasses.replace(params, **dict(lesson.headless_defaults))
+            for _ in range(max(1, rounds // 2)):
+                t0 = time.perf_counter()
+                run_lesson(lesson, extras, model=model)
+                graded.append(time.perf_counter() - t0)
+        graded_text = ms(med(graded)) if graded else "—"
+        print(
+            f"  {name:<22} RTF median {med(rtf):5.0f}× ({spread(rtf, lambda v: f'{v:.0f}')}), "
+            f"draw + rasterise {ms(med(draw))} (max {ms(max(draw))}), graded run {graded_text}"
+        )
+        summary.add(
+            f"4. {name}: draw + rasterise", ms(med(draw)), f"max {ms(max(draw))}", "—", None
+        )
+
+
 # -- the server and its client process ----------------------------------------------------------
 
 
@@ -540,7 +585,7 @@ def main() -> int:
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4", help="which benchmarks, e.g. 1,3")
     parser.add_argument("--clients", type=int, default=10, help="clients in benchmark 3")
     args = parser.parse_args()
     chosen = {part.strip() for part in args.only.split(",")}
@@ -554,6 +599,7 @@ def main() -> int:
         ("1", bench_headless),
         ("2", bench_latency),
         ("3", lambda summary: bench_scene(summary, clients=args.clients)),
+        ("4", bench_lessons),
     ]
     for key, bench in steps:
         if key not in chosen:
