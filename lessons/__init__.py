@@ -6,7 +6,14 @@ from typing import Any
 
 from lab.errors import LabError
 from lab.lesson import Lesson
-from lessons import frequency_response, lqr, pid_terms, pole_placement, ziegler_nichols
+from lessons import (
+    frequency_response,
+    impedance_admittance,
+    lqr,
+    pid_terms,
+    pole_placement,
+    ziegler_nichols,
+)
 
 #: Lesson name → lesson, in teaching order. The first is the default.
 LESSONS: dict[str, Lesson[Any, Any]] = {
@@ -17,6 +24,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         pole_placement.LESSON,
         lqr.LESSON,
         lqr.LESSON_ARM,
+        impedance_admittance.LESSON,
         frequency_response.LESSON,
     )
 }

@@ -8,6 +8,8 @@ gives every tab its own arm (a second tab never moves the first tab's arm).
 
 from __future__ import annotations
 
+import copy
+
 import mjviser
 import mujoco
 import numpy as np
@@ -37,7 +39,10 @@ class ArmView:
         camera_look_at: tuple[float, float, float],
     ) -> None:
         self._client = client
-        self._model = model
+        # A private copy: mjviser writes into the model it is given (its decor scales), and
+        # sync_static() copies a simulation's moved fixed bodies into it.
+        self._model = copy.deepcopy(model)
+        model = self._model
         self._scene = mjviser.ViserMujocoScene(client, model, num_envs=1)  # type: ignore[arg-type]
         self._scene.camera_tracking_enabled = False
         self._ghost_data = mujoco.MjData(model)
@@ -76,6 +81,24 @@ class ArmView:
             )
             handles.append((body, handle))
         return handles
+
+    #: The model arrays that shape mjviser's static (fixed-body) geometry.
+    STATIC_FIELDS = ("body_pos", "body_quat", "geom_pos", "geom_quat", "geom_size", "geom_rgba")
+
+    def sync_static(self, model: mujoco.MjModel) -> bool:
+        """Redraw the fixed bodies if ``model`` (a simulation's own) moved, resized or recoloured
+        any of them — a lesson's wall put in front of the arm — and say whether it did.
+
+        mjviser bakes fixed geometry into static meshes when the scene is built; a change is
+        rare (a slider), so it is copied in and the scene's handles rebuilt.
+        """
+        mine = self._model
+        if all(np.array_equal(getattr(mine, f), getattr(model, f)) for f in self.STATIC_FIELDS):
+            return False
+        for name in self.STATIC_FIELDS:
+            getattr(mine, name)[:] = getattr(model, name)
+        self._scene.rebuild_visual_handles()
+        return True
 
     def update(
         self, data: mujoco.MjData, q_ref_rad: np.ndarray, qpos_index: slice | np.ndarray

@@ -643,6 +643,7 @@ class LessonSession:
     def _draw_frame(self, simulation: Simulation) -> None:
         t = simulation.time_s
         q_ref = simulation.reference.position_rad(t)
+        self.view.sync_static(simulation.model)
         self.view.update(simulation.data, q_ref, simulation.qpos_index)
         pushing = any(
             isinstance(d, Push) and d.torque_at(t) != 0 for d in simulation.config.disturbances

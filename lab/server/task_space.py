@@ -111,7 +111,11 @@ class TaskSpaceControls:
                 position=tuple(target.clamp(target.get(simulation))),
             )
             client.scene.add_label(
-                "/target_xd/label", "x_d (drag)", position=(0.0, 0.0, 0.07), anchor="bottom-left"
+                "/target_xd/label",
+                "x_d",
+                position=(0.0, 0.0, 0.2),
+                anchor="bottom-center",
+                font_screen_scale=0.85,
             )
 
             @self.target_gizmo.on_update
@@ -129,7 +133,11 @@ class TaskSpaceControls:
                 opacity=0.8,
             )
             client.scene.add_label(
-                "/hand/label", "drag to push", position=(0.0, 0.0, -0.05), anchor="top-left"
+                "/hand/label",
+                "hand: drag to push",
+                position=(0.0, 0.0, -0.06),
+                anchor="top-center",
+                font_screen_scale=0.85,
             )
 
             @self.hand_gizmo.on_update
@@ -215,7 +223,7 @@ class TaskSpaceControls:
         client = self._client
         arrows = self._lesson.force_arrows(simulation) if self._lesson.force_arrows else ()
         drawn: set[str] = set()
-        for arrow in arrows:
+        for index, arrow in enumerate(arrows):
             name = f"/forces/{arrow.name}"
             vector = arrow_vector_m(arrow.force_n)
             size_n = float(np.linalg.norm(arrow.force_n))
@@ -223,11 +231,13 @@ class TaskSpaceControls:
                 continue
             origin = np.asarray(arrow.origin_m, dtype=float)
             view.show_arrow(name, origin, vector, arrow.color)
+            # Alternate above / below the arrow's head, so that two arrows' labels never overlap.
             client.scene.add_label(
                 f"{name}_label",
                 f"{arrow.name} {size_n:.1f} N",
                 position=tuple(origin + vector),
-                anchor="bottom-left",
+                anchor="bottom-left" if index % 2 == 0 else "top-left",
+                font_screen_scale=0.85,
             )
             drawn.add(name)
         for name in self._arrows_shown - drawn:

@@ -1,0 +1,272 @@
+"""The report and the comparison table of :mod:`lessons.impedance_admittance`."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from lab.lesson import (
+    ExperimentResult,
+    LessonRun,
+)
+from lab.plots.contact import (
+    draw_comparison_table,
+    draw_contact_force,
+    draw_force_displacement,
+    draw_tracking,
+)
+from lessons import _impedance_scenarios as sc
+from lessons._impedance_params import (
+    STIFF_WALL_N_M,
+    Metrics,
+    Params,
+    environment_of,
+    nominal_model,
+    scenario_of,
+)
+
+# -- the report ----------------------------------------------------------------------------------
+
+TEXTBOOK = {
+    "hardware": ("torque-controlled", "position-controlled + F/T"),
+    "free": ("poorer (friction)", "accurate"),
+    "overshoot": ("moderate", "larger"),
+    "settling": ("fast", "slow, rings"),
+    "stiff": ("stable", "chatter / unstable"),
+    "soft": ("fine", "better (accurate)"),
+}
+
+
+def _cell(value: Any, fmt: str, unit: str = "") -> str:
+    """A number with its unit for a table cell; "–" where it was not measured."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return value if isinstance(value, str) else format(value, fmt) + unit
+
+
+def _behaviour(row: dict[str, Any], prefix: str) -> str:
+    """E.g. "stable, settles 0.10 s" or "chattering"."""
+    behaviour = str(row[f"{prefix}_behaviour"])
+    if behaviour != "stable":
+        return behaviour
+    return f"stable, settles {_cell(row[f'{prefix}_settling_time_s'], '.2f', ' s')}"
+
+
+def _measured_vs_claimed(row: dict[str, Any], measured: str, claimed: str, fmt: str) -> str:
+    return f"{_cell(row[measured], fmt)} ({_cell(row[claimed], fmt)})"
+
+
+def comparison_rows(params: Params, comparison: dict[str, dict[str, Any]]) -> list[list[str]]:
+    """The textbook table next to the sim's numbers (one row per claim)."""
+    imp, adm = comparison["impedance"], comparison["admittance"]
+    sides = (imp, adm)
+
+    def settling(row: dict[str, Any]) -> str:
+        if row["contact_behaviour"] == "chattering":
+            return "never (chatters)"
+        return _cell(row["contact_settling_time_s"], ".2f", " s")
+
+    return [
+        ["hardware", *TEXTBOOK["hardware"], "torque", "joint PD + F/T"],
+        [
+            "free-motion error at rest",
+            *TEXTBOOK["free"],
+            *(_cell(row["free_rest_error_mm"], ".3g", " mm") for row in sides),
+        ],
+        [
+            "contact-force overshoot",
+            *TEXTBOOK["overshoot"],
+            *(_cell(row["contact_overshoot_pct"], ".0f", " %") for row in sides),
+        ],
+        ["contact settling (±5 %)", *TEXTBOOK["settling"], *(settling(row) for row in sides)],
+        [
+            f"stiff wall {STIFF_WALL_N_M:.0e} N/m",
+            *TEXTBOOK["stiff"],
+            *(_behaviour(row, "stiff_wall") for row in sides),
+        ],
+        ["soft pad 1000 N/m", *TEXTBOOK["soft"], *(_behaviour(row, "spring") for row in sides)],
+        [
+            "stiffness x [N/m] (claimed)",
+            "K_d",
+            "K_d ∥ inner loop",
+            *(
+                _measured_vs_claimed(row, "measured_stiffness_n_m", "expected_stiffness_n_m", ".0f")
+                for row in sides
+            ),
+        ],
+        [
+            "damping ratio x (claimed)",
+            "B_d/(2√(K_d Λ))",
+            "B_d/(2√(K_d M_d))",
+            *(
+                _measured_vs_claimed(row, "measured_damping_ratio", "expected_damping_ratio", ".2f")
+                for row in sides
+            ),
+        ],
+    ]
+
+
+COMPARISON_WIDTHS = (0.235, 0.17, 0.19, 0.2, 0.205)
+COMPARISON_HEADER = (
+    "",
+    "textbook: impedance",
+    "textbook: admittance",
+    "sim: impedance",
+    "sim: admittance",
+)
+
+
+def run_rows(run: LessonRun[Params, Metrics]) -> list[list[str]]:
+    m, p = run.metrics, run.params
+    return [
+        [
+            "measured wall stiffness",
+            _cell(m.measured_wall_stiffness_n_m, ".3g", " N/m"),
+            f"slider {environment_of(p).stiffness_n_m:.3g} N/m",
+        ],
+        [
+            "stiffness x",
+            _cell(m.measured_stiffness_n_m, ".0f", " N/m"),
+            f"claimed {m.expected_stiffness_n_m:.0f} N/m (K_d {p.stiffness_x_n_m:g})",
+        ],
+        [
+            "damping x",
+            _cell(m.measured_damping_n_s_m, ".1f", " N·s/m"),
+            f"B_d {p.damping_x_n_s_m:g} N·s/m",
+        ],
+        [
+            "apparent mass x",
+            _cell(m.measured_mass_kg, ".2f", " kg"),
+            f"claimed {m.expected_mass_kg:.2f} kg",
+        ],
+        [
+            "damping ratio x",
+            _cell(m.measured_damping_ratio, ".2f"),
+            f"claimed {m.expected_damping_ratio:.2f}",
+        ],
+        [
+            "free-motion error at rest",
+            _cell(m.free_rest_error_mm, ".3g", " mm"),
+            f"friction {p.joint_friction_nm:g} N·m",
+        ],
+        [
+            "contact",
+            m.contact_behaviour,
+            f"overshoot {_cell(m.contact_overshoot_pct, '.0f', ' %')}, settles "
+            f"{_cell(m.contact_settling_time_s, '.2f', ' s')}, contact lost {m.contact_losses}×",
+        ],
+    ]
+
+
+def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    """Tracking, force vs displacement, contact force over time, and the table."""
+    params, metrics, trace = run.params, run.metrics, run.result.trace
+    figure.clear()
+    grid = figure.add_gridspec(2, 3, height_ratios=(1.0, 1.0))
+    tracking, stiffness, force = (figure.add_subplot(grid[0, k]) for k in range(3))
+    table = figure.add_subplot(grid[1, :])
+    model, scenario = nominal_model(), scenario_of(params)
+    if len(trace) >= 10:
+        tip = sc.tip_trace(model, trace)
+        free = trace.t_s < sc.APPROACH_START_S
+        draw_tracking(
+            tracking,
+            trace.t_s[free],
+            tip.position_m[free],
+            scenario.targets(trace.t_s[free]),
+            title=f"free motion: {_cell(metrics.free_rest_error_mm, '.3g')} mm at rest",
+        )
+        tracking.axvspan(sc.PUSH_START_S, sc.RELEASE_S, color="0.85", alpha=0.6, linewidth=0)
+        tracking.text(
+            sc.PUSH_START_S + 0.02,
+            0.02,
+            "push",
+            fontsize=6,
+            transform=tracking.get_xaxis_transform(),
+        )
+        identified = sc.identify(
+            trace.t_s, tip, params.push_force_n, float(trace.t_s[1] - trace.t_s[0])
+        )
+        draw_force_displacement(
+            stiffness,
+            identified.displacement_m,
+            identified.force_n,
+            params.stiffness_x_n_m,
+            measured_stiffness_n_m=identified.stiffness_n_m,
+            title=f"push: K = {_cell(metrics.measured_stiffness_n_m, '.0f')} N/m, "
+            f"ζ = {_cell(metrics.measured_damping_ratio, '.2f')}",
+        )
+        contact = trace.t_s >= sc.APPROACH_START_S - 0.1
+        commanded = sc.commanded_force_x_n(
+            params.controller,
+            (params.stiffness_x_n_m, params.stiffness_z_n_m),
+            (params.damping_x_n_s_m, params.damping_z_n_s_m),
+            trace.t_s[contact],
+            sc.TipTrace(
+                tip.position_m[contact], tip.velocity_m_s[contact], tip.external_force_n[contact]
+            ),
+            scenario,
+            trace.terms["p"][contact] if "p" in trace.terms else None,
+            params.inner_kp_nm_rad,
+            model,
+            trace.q[contact],
+        )
+        draw_contact_force(
+            force,
+            trace.t_s[contact],
+            commanded,
+            -tip.external_force_n[contact, 0],
+            title=f"contact ({params.environment}): {metrics.contact_behaviour}",
+        )
+    if metrics.comparison:
+        draw_comparison_table(
+            table,
+            COMPARISON_HEADER,
+            comparison_rows(params, metrics.comparison),
+            title=f"textbook vs measured: same scenario, friction {params.joint_friction_nm:g} N·m; "
+            "stiff wall 3·10⁵ N/m",
+            column_widths=COMPARISON_WIDTHS,
+        )
+    else:
+        draw_comparison_table(
+            table,
+            ("this run", "measured", "designed / set"),
+            run_rows(run),
+            title=f"{params.controller}: measured on this run · "
+            f"{sum(c.passed for c in run.challenges)}/{len(run.challenges)} challenges",
+        )
+    if run.diverged and run.result.divergence is not None:
+        figure.suptitle(
+            f"DIVERGED at {run.result.divergence.time_s:.2f} s: {run.result.divergence.reason}",
+            fontsize=8,
+            color="#d62728",
+        )
+
+
+def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
+    """The contact force of both controllers on this wall and on the stiff wall, and the table."""
+    figure.clear()
+    grid = figure.add_gridspec(2, 2, height_ratios=(1.0, 1.1))
+    traces = result.data["traces"]
+    for column, (environment, title) in enumerate(
+        (("this", "this scenario"), ("stiff_wall", f"wall {STIFF_WALL_N_M:.0e} N/m"))
+    ):
+        axes = figure.add_subplot(grid[0, column])
+        for kind, color in (("impedance", "#1f77b4"), ("admittance", "#d62728")):
+            t_s, force_n = traces[kind][environment]
+            axes.plot(t_s, force_n, color=color, linewidth=1.0, label=kind)
+        axes.set_xlabel("time [s]", fontsize=7)
+        axes.set_ylabel("force on the surface [N]", fontsize=7)
+        axes.tick_params(labelsize=6)
+        axes.grid(True, linewidth=0.3, alpha=0.5)
+        axes.legend(fontsize=6, frameon=False, loc="upper left")
+        axes.set_title(f"contact force: {title}", fontsize=7.5, loc="left")
+    draw_comparison_table(
+        figure.add_subplot(grid[1, :]),
+        COMPARISON_HEADER,
+        result.data["rows"],
+        title="textbook vs measured",
+        column_widths=COMPARISON_WIDTHS,
+    )
