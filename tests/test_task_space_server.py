@@ -191,3 +191,43 @@ def test_a_lesson_declares_what_its_live_scope_plots(tab) -> None:
     wait_until(lambda: len(session._scope) > 10, what="scope samples")
     sample = session._scope[-1]
     assert len(sample) == 4 and 0.0 < sample[1] < 1.0, f"t, x, z, |F|: {sample}"
+
+
+def test_moving_the_wall_with_its_slider_redraws_it_where_the_physics_has_it() -> None:
+    from lessons import LESSONS as ALL
+
+    server = LabServer(
+        {"impedance_admittance": ALL["impedance_admittance"]},
+        "impedance_admittance",
+        port=0,
+        render_processes=0,
+    )
+    try:
+        with ProtocolClient(server.url) as client:
+            wait_until(lambda: len(server.sessions) == 1, what="the session")
+            (session,) = server.sessions.values()
+
+            def wall_meshes_at(x_m: float) -> bool:
+                return any(
+                    m.get("type") == "SetPositionMessage"
+                    and str(m.get("name", "")).startswith("/fixed_bodies/wall/")
+                    and abs(float(m["position"][0]) - x_m) < 1e-6
+                    for m in client.messages()
+                )
+
+            simulation = session.simulation
+            wall = simulation.model.body("wall").id
+            wait_until(
+                lambda: wall_meshes_at(float(simulation.model.body_pos[wall, 0])),
+                what="the wall drawn where the lesson put it, not where the MJCF has it",
+            )
+            client.send_gui_value(client.gui_uuid("wall position"), 0.75)
+            wait_until(lambda: session.params.surface_x_m == 0.75, what="the new wall position")
+            wait_until(
+                lambda: float(simulation.model.body_pos[wall, 0]) > 0.75,
+                what="the physics' wall to move",
+            )
+            moved = float(simulation.model.body_pos[wall, 0])
+            wait_until(lambda: wall_meshes_at(moved), what="the wall redrawn at its new place")
+    finally:
+        server.stop()
