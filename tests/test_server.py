@@ -138,7 +138,7 @@ def test_a_slider_change_sends_a_new_report_image(two_tabs) -> None:
     image = first.wait_for(
         lambda m: (
             m.get("type") == "GuiImageMessage"
-            and (m["props"].get("label") or "").startswith("step response")
+            and (m["props"].get("label") or "").startswith("report")
         )
     )
     reports_before = first_session.stats.reports
