@@ -10,6 +10,7 @@ from lessons import (
     frequency_response,
     impedance_admittance,
     lqr,
+    lqr_arm2,
     pid_terms,
     pole_placement,
     ziegler_nichols,
@@ -23,7 +24,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         ziegler_nichols.LESSON,
         pole_placement.LESSON,
         lqr.LESSON,
-        lqr.LESSON_ARM,
+        lqr_arm2.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )

@@ -26,8 +26,10 @@ from lab.lesson import Lesson, LessonRun, run_lesson, sweep
 from lab.linearization import linearize
 from lab.plots.render import figure_to_rgb, new_figure
 from lab.sim import Push, load_model
-from lessons import LESSONS, lqr
-from lessons.lqr import LESSON, LESSON_ARM, ArmParams, Params
+from lessons import LESSONS, lqr, lqr_arm2
+from lessons.lqr import LESSON, Params
+from lessons.lqr_arm2 import LESSON as LESSON_ARM
+from lessons.lqr_arm2 import ArmParams
 
 INERTIA, DAMPING, MGL = 0.26, 0.1, 4.905  # the joint [kg·m², N·m·s/rad, N·m]
 
@@ -288,24 +290,26 @@ def test_the_arm_stays_within_the_stated_bound_after_the_push_and_recovers_in_ti
     trace, metrics = default_arm_run.result.trace, default_arm_run.metrics
     pushed = trace.tau_external[:, 0] != 0
     assert np.isclose(trace.tau_external[pushed, 0], 5.0).all(), "a 5 N·m push"
-    assert np.count_nonzero(pushed) == round(lqr.PUSH_DURATION_S * 1000), "lasting 50 ms"
+    assert np.count_nonzero(pushed) == round(lqr_arm2.PUSH_DURATION_S * 1000), "lasting 50 ms"
     start = trace.t_s[pushed][0]
-    assert start == pytest.approx(lqr.PUSH_TIME_S, abs=1.5e-3), f"at the stated time: {start} s"
-    before = (trace.t_s >= lqr.PUSH_TIME_S - 0.1) & (trace.t_s < lqr.PUSH_TIME_S)
+    assert start == pytest.approx(lqr_arm2.PUSH_TIME_S, abs=1.5e-3), (
+        f"at the stated time: {start} s"
+    )
+    before = (trace.t_s >= lqr_arm2.PUSH_TIME_S - 0.1) & (trace.t_s < lqr_arm2.PUSH_TIME_S)
     deviation = np.abs(trace.q - trace.q[before].mean(axis=0))
-    after = trace.t_s >= lqr.PUSH_TIME_S
+    after = trace.t_s >= lqr_arm2.PUSH_TIME_S
     peak = deviation[after].max(axis=0)
-    assert (peak < lqr.HOLD_BOUND_RAD).all(), (
+    assert (peak < lqr_arm2.HOLD_BOUND_RAD).all(), (
         f"the push moved the joints {peak.round(4)} rad; the lesson promises < "
-        f"{lqr.HOLD_BOUND_RAD} rad"
+        f"{lqr_arm2.HOLD_BOUND_RAD} rad"
     )
-    assert (peak > 0.1 * lqr.HOLD_BOUND_RAD).all(), f"the push should move both joints: {peak}"
-    late = trace.t_s >= lqr.PUSH_TIME_S + lqr.RECOVERY_TIME_BOUND_S
-    assert late.any() and (deviation[late] < lqr.RECOVERY_BAND_RAD).all(), (
-        f"{lqr.RECOVERY_TIME_BOUND_S} s after the push the arm should be back within "
-        f"{lqr.RECOVERY_BAND_RAD * 1000:g} mrad; still {deviation[late].max() * 1000:.2f} mrad off"
+    assert (peak > 0.1 * lqr_arm2.HOLD_BOUND_RAD).all(), f"the push should move both joints: {peak}"
+    late = trace.t_s >= lqr_arm2.PUSH_TIME_S + lqr_arm2.RECOVERY_TIME_BOUND_S
+    assert late.any() and (deviation[late] < lqr_arm2.RECOVERY_BAND_RAD).all(), (
+        f"{lqr_arm2.RECOVERY_TIME_BOUND_S} s after the push the arm should be back within "
+        f"{lqr_arm2.RECOVERY_BAND_RAD * 1000:g} mrad; still {deviation[late].max() * 1000:.2f} mrad off"
     )
-    assert metrics.recovery_time_s < lqr.RECOVERY_TIME_BOUND_S, f"{metrics.recovery_time_s} s"
+    assert metrics.recovery_time_s < lqr_arm2.RECOVERY_TIME_BOUND_S, f"{metrics.recovery_time_s} s"
     np.testing.assert_allclose(
         [metrics.shoulder_peak_deviation_rad, metrics.elbow_peak_deviation_rad], peak
     )
@@ -356,7 +360,9 @@ def test_apply_arm_params_keeps_a_live_push_and_resizes_the_scheduled_one(
     )
     LESSON_ARM.apply_params(simulation, ArmParams(push_torque_nm=-8.0, log10_q_angle=4.0))
     pushes = {(d.time_s, d.torque_nm) for d in simulation.config.disturbances}
-    assert pushes == {(0.2, 3.0), (lqr.PUSH_TIME_S, -8.0)}, f"pushes after the change: {pushes}"
+    assert pushes == {(0.2, 3.0), (lqr_arm2.PUSH_TIME_S, -8.0)}, (
+        f"pushes after the change: {pushes}"
+    )
     controller = simulation.controller
     assert isinstance(controller, StateFeedback) and controller.K.shape == (2, 4)
 

@@ -1,0 +1,286 @@
+"""What the two LQR lessons share: the design (Riccati gain, reference gain, linear model),
+its report, the live retargeting, and the drawing helpers of both reports."""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple, cast
+
+import mujoco
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from numpy.typing import ArrayLike, NDArray
+
+from lab.analysis.step_metrics import StepMetrics
+from lab.controllers.state_feedback import StateFeedback
+from lab.lesson import LessonRun, step_metric_fields
+from lab.linearization import LinearModel, linearize
+from lab.plots.pole_map import draw_pole_map
+from lab.sim.assets import load_model
+from lab.sim.disturbances import Push
+from lab.sim.divergence import DivergenceLimits
+from lab.sim.reference import StepReference
+from lab.sim.simulation import Simulation, SimulationConfig
+from lab.sim.trace import Trace
+from lab.state_feedback import LqrDesign, lqr, reference_gain
+
+FloatArray = NDArray[np.float64]
+
+MODEL_FILE = "joint.xml"
+ARM_MODEL_FILE = "arm2.xml"
+#: The reference steps at this time [s]; the arm rests at q0 before.
+STEP_TIME_S = 0.1
+#: A joint a full turn away from its reference has lost control (it swings over the top).
+LOST_CONTROL = DivergenceLimits(max_abs_error_rad=2 * math.pi)
+#: The trade-off curve scales Q/R by 10^k for these k (0 is the current design).
+TRADE_OFF_DECADES = tuple(np.linspace(-2.0, 2.0, 9).tolist())
+
+
+# -- the design shared by both lessons ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Design:
+    """An LQR design about an operating point. n joints, 2n states, m = n motors.
+
+    Attributes:
+        plant: The arm linearised about (q0, τ0).
+        Q: State weight ``diag(Q_angle·I, Q_velocity·I)``, shape (2n, 2n) [1/rad², s²/rad²].
+        R: Torque weight ``R_torque·I``, shape (m, m) [1/(N·m)²].
+        lqr: K = R⁻¹BᵀP, P and eig(A − B K).
+        reference_gain: N̄, shape (m, n).
+    """
+
+    plant: LinearModel
+    Q: FloatArray
+    R: FloatArray
+    lqr: LqrDesign
+    reference_gain: FloatArray
+
+    def controller(self, dt_s: float) -> StateFeedback:
+        """``τ = τ0 − K (x − x0) + N̄ (r − q0)``, run every ``dt_s`` [s]."""
+        plant = self.plant
+        return StateFeedback(self.lqr.K, self.reference_gain, plant.q0, plant.tau0, dt_s)
+
+
+def design_lqr(
+    model: mujoco.MjModel,
+    q0_rad: ArrayLike,
+    log10_q_angle: float,
+    log10_q_velocity: float,
+    log10_r_torque: float,
+) -> Design:
+    """Linearise ``model`` at rest at ``q0_rad`` and solve LQR with the weights 10^value."""
+    plant = linearize(model, q0_rad)
+    n = plant.n_states // 2
+    Q = np.diag([10.0**log10_q_angle] * n + [10.0**log10_q_velocity] * n)
+    R = 10.0**log10_r_torque * np.eye(plant.n_inputs)
+    design = lqr(plant.A, plant.B, Q, R)
+    N = reference_gain(plant.A, plant.B, plant.C, design.K)
+    return Design(plant, Q, R, design, N)
+
+
+@functools.cache
+def _asset_model(file_name: str) -> mujoco.MjModel:
+    """A shipped model, compiled once (read only: linearising and simulating copy it)."""
+    return load_model(file_name)
+
+
+def _matrix_list(matrix: ArrayLike) -> list[list[float]]:
+    return [[float(value) for value in row] for row in np.atleast_2d(matrix)]
+
+
+def _pole_list(poles: ArrayLike) -> list[list[float]]:
+    """Poles as JSON-ready ``[re, im]`` pairs [rad/s]."""
+    return [[float(p.real), float(p.imag)] for p in np.asarray(poles, dtype=complex)]
+
+
+def _integral(values: FloatArray, t_s: FloatArray) -> float:
+    """Trapezoid-rule integral over the samples (0 for fewer than two)."""
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t_s)))
+
+
+class DesignReport(NamedTuple):
+    """A design as JSON-ready lists (the metrics both lessons start with)."""
+
+    K: list[list[float]]
+    reference_gain: list[list[float]]
+    closed_loop_poles: list[list[float]]
+    open_loop_poles: list[list[float]]
+
+
+def design_report(design: Design) -> DesignReport:
+    return DesignReport(
+        K=_matrix_list(design.lqr.K),
+        reference_gain=_matrix_list(design.reference_gain),
+        closed_loop_poles=_pole_list(design.lqr.closed_loop_poles),
+        open_loop_poles=_pole_list(np.sort_complex(np.linalg.eigvals(design.plant.A))),
+    )
+
+
+class StepReport(NamedTuple):
+    """The step metrics both lessons report (times from the step; NaN without a step)."""
+
+    rise_time_s: float
+    overshoot_pct: float
+    settling_time_s: float
+    steady_state_error_rad: float
+    peak_torque_nm: float
+    iae: float
+
+
+def step_report(step: StepMetrics | None) -> StepReport:
+    return StepReport(**step_metric_fields(step))
+
+
+def _retarget(simulation: Simulation, target: FloatArray) -> None:
+    """Step the reference from where it is now to ``target`` (nothing if it is there)."""
+    reference = simulation.reference
+    if not np.array_equal(reference.final_rad, target):
+        now = simulation.time_s
+        simulation.reference = StepReference(reference.position_rad(now), target, now)
+
+
+def _apply_design(
+    simulation: Simulation, design: Design, config: SimulationConfig, stepped: FloatArray
+) -> None:
+    """Swap in a new design and plant config live; keep the reference's side of the step.
+
+    The law is static, so a new controller is bumpless. If the reference sat at the old q0
+    it moves to the new q0, otherwise to the new stepped target; a reset starts at the new q0.
+    """
+    old = simulation.controller
+    assert isinstance(old, StateFeedback), "this lesson's controller is state feedback"
+    base = np.array(design.plant.q0)
+    at_base = np.array_equal(simulation.reference.final_rad, old.q0)
+    simulation.controller = design.controller(simulation.dt_s)
+    simulation.config = config
+    simulation.initial_q_rad = base.copy()
+    _retarget(simulation, base if at_base else stepped)
+
+
+def _toggle(simulation: Simulation, base: FloatArray, stepped: FloatArray) -> None:
+    """Step the reference between ``base`` and ``stepped``."""
+    now = simulation.time_s
+    current = simulation.reference.position_rad(now)
+    destination = base if np.array_equal(current, stepped) else stepped
+    simulation.reference = StepReference(current, destination, now)
+
+
+def _live_pushes(simulation: Simulation, scheduled_time_s: float | None) -> tuple[Push, ...]:
+    """Pushes the browser's push button added (not the lesson's scheduled one)."""
+    return tuple(
+        d
+        for d in simulation.config.disturbances
+        if isinstance(d, Push) and d.time_s != scheduled_time_s
+    )
+
+
+# -- drawing ----------------------------------------------------------------------------------------
+# Text dominates matplotlib's draw time, so the reports keep it short: one title line per panel,
+# few ticks, small legends, and a fixed layout (constrained layout re-measures every text).
+
+ANGLE_COLORS = ("#ff7f0e", "#9467bd")
+TORQUE_COLORS = ("black", "#8c564b")
+CURRENT_COLOR = "#d62728"
+POLE_MAP_ZETAS = (0.5, 0.7)
+
+
+def _layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
+    """Angle and torque on the left; a pole-map sub-figure and a fourth axes on the right."""
+    figure.clear()
+    figure.set_layout_engine(None)
+    grid = figure.add_gridspec(
+        2,
+        2,
+        width_ratios=(1.3, 1.0),
+        left=0.08,
+        right=0.98,
+        top=0.9,
+        bottom=0.09,
+        hspace=0.3,
+        wspace=0.25,
+    )
+    angle_axes = figure.add_subplot(grid[0, 0])
+    torque_axes = figure.add_subplot(grid[1, 0], sharex=angle_axes)
+    angle_axes.tick_params(labelbottom=False)
+    # draw_pole_map draws onto a whole figure; a SubFigure has the same drawing interface.
+    poles = cast(Figure, figure.add_subfigure(grid[0, 1]))
+    other_axes = figure.add_subplot(grid[1, 1])
+    for axes in (angle_axes, torque_axes, other_axes):
+        axes.yaxis.set_major_locator(MaxNLocator(4))
+        axes.grid(True, alpha=0.3)
+    return angle_axes, torque_axes, poles, other_axes
+
+
+def _title(axes: Axes, text: str) -> None:
+    axes.set_title(text, fontsize=8, loc="left")
+
+
+def _draw_poles(
+    figure: Figure, design: Design, locus: NDArray[np.complex128] | None = None
+) -> None:
+    """Open- and closed-loop poles; the locus of the closed-loop poles as Q/R is scaled."""
+    open_loop = np.linalg.eigvals(design.plant.A)
+    closed_loop = design.lqr.closed_loop_poles
+    farthest = float(np.abs(np.concatenate([open_loop, closed_loop])).max())
+    # Two ωn circles: in a quarter of the figure more labels would run into each other.
+    wns = [w for w in MaxNLocator(2).tick_values(0.0, farthest) if 0 < w < 1.25 * farthest]
+    axes = draw_pole_map(
+        figure, open_loop, closed_loop, zetas=POLE_MAP_ZETAS, wns_rad_s=wns, title=""
+    )
+    if locus is not None:
+        axes.plot(
+            locus.real,
+            locus.imag,
+            linestyle="none",
+            marker=".",
+            markersize=3,
+            color="0.5",
+            label="Q/R × 10^k",
+            zorder=2,
+        )
+    _title(axes, "poles [rad/s]")
+    axes.set_xlabel("")
+    axes.set_ylabel("")
+    axes.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
+    figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
+
+
+def _draw_torque(axes: Axes, trace: Trace, limit_nm: float, names: Sequence[str]) -> None:
+    """The motor torques; a limit near them is drawn dotted."""
+    for j, name in enumerate(names):
+        axes.plot(trace.t_s, trace.tau[:, j], color=TORQUE_COLORS[j], linewidth=1.2, label=name)
+    tau = trace.tau if len(trace) else np.zeros((1, 1))
+    low, high = min(0.0, float(tau.min())), max(0.0, float(tau.max()))
+    shown = [sign * limit_nm for sign, end in ((1, high), (-1, low)) if limit_nm <= 1.5 * abs(end)]
+    for limit in shown:
+        axes.axhline(limit, color="0.5", linestyle=":", linewidth=1.0)
+    low, high = min(low, *shown, 0.0), max(high, *shown, 0.0)
+    pad = 0.1 * max(high - low, 0.1)
+    axes.set_ylim(low - pad, high + pad)
+    axes.set_ylabel("torque [N·m]", fontsize=8)
+    axes.set_xlabel("time [s]", fontsize=8)
+    _title(axes, f"motor torque (dotted: its ±{limit_nm:g} N·m limit)" if shown else "motor torque")
+    if len(names) > 1:
+        axes.legend(loc="center right", fontsize=7, frameon=False, ncol=len(names))
+
+
+def _passed(run: LessonRun[Any, Any]) -> str:
+    passed = sum(c.passed for c in run.challenges)
+    diverged = "  DIVERGED" if run.diverged else ""
+    return f"challenges {passed}/{len(run.challenges)}{diverged}"
+
+
+def _gain_title(K: Sequence[Sequence[float]], params: Any) -> str:
+    rows = "; ".join(", ".join(f"{k:.3g}" for k in row) for row in K)
+    return (
+        f"K = [{rows}]  from  Q_angle = 10^{params.log10_q_angle:g} /rad², "
+        f"Q_velocity = 10^{params.log10_q_velocity:g} s²/rad², "
+        f"R_torque = 10^{params.log10_r_torque:g} /(N·m)²"
+    )
