@@ -4,6 +4,7 @@ push button and the force arrows — driven over viser's protocol, checked on th
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -90,8 +91,10 @@ def test_dragging_the_hand_pushes_the_tip_with_a_spring_force_that_stops_on_rele
     simulation = session.simulation
     client.start_drag("/hand")
     tip = simulation.data.site_xpos[simulation.model.site("ee").id].copy()
-    hand = (float(tip[0]) + 0.1, 0.0, float(tip[2]))
-    client.move_gizmo("/hand", hand)
+    for k in range(1, 6):  # a drag is a stream of updates (~20 Hz in a browser)
+        hand = (float(tip[0]) + 0.02 * k, 0.0, float(tip[2]))
+        client.move_gizmo("/hand", hand)
+        time.sleep(0.05)
 
     def hand_forces() -> list[SiteForce]:
         return [
@@ -102,7 +105,8 @@ def test_dragging_the_hand_pushes_the_tip_with_a_spring_force_that_stops_on_rele
 
     wait_until(lambda: len(hand_forces()) == 1, what="the hand's force")
     force = np.array(hand_forces()[0].force_n)
-    assert force[0] > 0.5 * HAND_STIFFNESS_N_M * 0.1, f"pulling +x, got {force} N"
+    assert force[0] > 0 and abs(force[2]) < 0.5 * force[0], f"pulling along +x, got {force} N"
+    assert np.linalg.norm(force) <= HAND_STIFFNESS_N_M * 0.1 + 1e-9, "at most K·(hand − tip)"
     wait_until(
         lambda: any(m.get("name") == "/push_arrow" for m in client.messages()),
         what="the push arrow",

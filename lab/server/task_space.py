@@ -14,6 +14,7 @@ import dataclasses
 import logging
 import math
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -40,6 +41,9 @@ PUSH_DIRECTIONS: dict[str, tuple[float, float, float]] = {
     "+z (up)": (0.0, 0.0, 1.0),
     "−z (down)": (0.0, 0.0, -1.0),
 }
+#: The resting hand follows the tip only after this long without an event from the browser [s]:
+#: the server must not move the gizmo under a drag whose first messages are still queued.
+HAND_FOLLOW_DELAY_S = 0.5
 #: The ``source`` of the hand's site force.
 HAND_SOURCE = "hand"
 
@@ -95,6 +99,8 @@ class TaskSpaceControls:
         self._hand_request: np.ndarray | None = None
         self._hand_dragging = False
         self._hand_force_n = np.zeros(3)
+        self._hand_event_s = -math.inf
+        self._hand_placed_m: np.ndarray | None = None
         self._arrows_shown: set[str] = set()
         self._site = _site_id(simulation, lesson.push_site)
         self.target_gizmo: viser.TransformControlsHandle | None = None
@@ -175,11 +181,15 @@ class TaskSpaceControls:
             LOGGER.warning("refused hand position %r", raw)
             return None
         with self._lock:
+            self._hand_event_s = time.monotonic()
+            if self._hand_placed_m is not None and np.array_equal(position, self._hand_placed_m):
+                return None  # where the server put the gizmo, not where the user dragged it
             self._hand_request = np.clip(position, -5.0, 5.0)
         return position
 
     def _set_dragging(self, dragging: bool) -> None:
         with self._lock:
+            self._hand_event_s = time.monotonic()
             self._hand_dragging = dragging
             if not dragging:
                 self._hand_request = None
@@ -246,9 +256,14 @@ class TaskSpaceControls:
         self._arrows_shown = drawn
         if self.hand_gizmo is not None and self._site is not None:
             with self._lock:
-                dragging = self._hand_dragging
-            if not dragging:
-                self.hand_gizmo.position = tuple(simulation.data.site_xpos[self._site])
+                idle = (
+                    not self._hand_dragging
+                    and time.monotonic() - self._hand_event_s > HAND_FOLLOW_DELAY_S
+                )
+                if idle:
+                    self._hand_placed_m = simulation.data.site_xpos[self._site].copy()
+            if idle:
+                self.hand_gizmo.position = tuple(self._hand_placed_m)  # type: ignore[arg-type]
 
     def after_reset(self, simulation: Simulation) -> None:
         """The simulation was rebuilt: drop the hand force, put the target gizmo on x_d."""
