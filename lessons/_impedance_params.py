@@ -131,7 +131,10 @@ class Params:
         step=1.0,
         unit="N·m·s/rad",
         label="inner K_D",
-        help="Admittance: damping of the joint position loop",
+        help=(
+            "Admittance: damping of the joint position loop. Sampled every h = 1 ms it "
+            "chatters above 2/(h·λ_max(M⁻¹)), which falls as the arm straightens"
+        ),
         group="Admittance inner loop",
     )
     environment: str = choice(
