@@ -123,6 +123,8 @@ class Simulation:
         self.reference = reference
         self._nominal_body_mass = self.model.body_mass.copy()
         self._body_ids: dict[str, int] = {}
+        self._site_ids: dict[str, int] = {}
+        self._jacp = np.zeros((3, self.model.nv))
         #: Record every control period into ``recorder`` (a live session turns this off).
         self.record = True
         joint_ids = self.model.actuator_trnid[:, 0]
@@ -350,28 +352,40 @@ class Simulation:
         return external
 
     def _apply_site_forces(self, t_s: float) -> np.ndarray:
-        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints."""
+        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints.
+
+        Runs every control period while a force is configured: plain floats for the moment and
+        one reused Jacobian buffer (numpy's ``cross`` alone costs ~40 µs here)."""
         model, data = self.model, self.data
         data.xfrc_applied[:] = 0.0
         equivalent = np.zeros(model.nv)
+        jacp = self._jacp
         for force in self._site_forces:
             if not force.active_at(t_s):
                 continue
             site = self._site_id(force.site)
             body = int(model.site_bodyid[site])
-            f = np.asarray(force.force_n, dtype=float)
-            data.xfrc_applied[body, :3] += f
-            data.xfrc_applied[body, 3:] += np.cross(data.site_xpos[site] - data.xipos[body], f)
-            jacp = np.zeros((3, model.nv))
+            fx, fy, fz = force.force_n
+            px, py, pz = (data.site_xpos[site] - data.xipos[body]).tolist()
+            frc = data.xfrc_applied[body]
+            frc[0] += fx
+            frc[1] += fy
+            frc[2] += fz
+            frc[3] += py * fz - pz * fy
+            frc[4] += pz * fx - px * fz
+            frc[5] += px * fy - py * fx
             mujoco.mj_jacSite(model, data, jacp, None, site)
-            equivalent += jacp.T @ f
+            equivalent += fx * jacp[0] + fy * jacp[1] + fz * jacp[2]
         return equivalent[self._dof_index]
 
     def _site_id(self, name: str) -> int:
-        try:
-            return int(self.model.site(name).id)
-        except KeyError:
-            raise LabError(f"the model has no site {name!r} to push on") from None
+        site = self._site_ids.get(name)
+        if site is None:
+            try:
+                site = self._site_ids[name] = int(self.model.site(name).id)
+            except KeyError:
+                raise LabError(f"the model has no site {name!r} to push on") from None
+        return site
 
     def _body_id(self, name: str) -> int:
         body = self._body_ids.get(name)
