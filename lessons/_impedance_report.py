@@ -164,7 +164,19 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Tracking, force vs displacement, contact force over time, and the table."""
     params, metrics, trace = run.params, run.metrics, run.result.trace
     figure.clear()
-    grid = figure.add_gridspec(2, 3, height_ratios=(1.0, 1.0))
+    # A fixed layout: constrained layout re-measures every text and took half the draw time.
+    figure.set_layout_engine(None)
+    grid = figure.add_gridspec(
+        2,
+        3,
+        height_ratios=(1.0, 1.0),
+        left=0.075,
+        right=0.985,
+        top=0.94,
+        bottom=0.02,
+        wspace=0.38,
+        hspace=0.42,
+    )
     tracking, stiffness, force = (figure.add_subplot(grid[0, k]) for k in range(3))
     table = figure.add_subplot(grid[1, :])
     model, scenario = nominal_model(), scenario_of(params)
@@ -236,6 +248,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
             run_rows(run),
             title=f"{params.controller}: measured on this run · "
             f"{sum(c.passed for c in run.challenges)}/{len(run.challenges)} challenges",
+            column_widths=(0.3, 0.22, 0.48),
         )
     if run.diverged and run.result.divergence is not None:
         figure.suptitle(
@@ -248,7 +261,18 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
 def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
     """The contact force of both controllers on this wall and on the stiff wall, and the table."""
     figure.clear()
-    grid = figure.add_gridspec(2, 2, height_ratios=(1.0, 1.1))
+    figure.set_layout_engine(None)
+    grid = figure.add_gridspec(
+        2,
+        2,
+        height_ratios=(1.0, 1.1),
+        left=0.075,
+        right=0.985,
+        top=0.94,
+        bottom=0.02,
+        wspace=0.25,
+        hspace=0.42,
+    )
     traces = result.data["traces"]
     for column, (environment, title) in enumerate(
         (("this", "this scenario"), ("stiff_wall", f"wall {STIFF_WALL_N_M:.0e} N/m"))
