@@ -235,3 +235,9 @@ def test_moving_the_wall_with_its_slider_redraws_it_where_the_physics_has_it() -
             wait_until(lambda: wall_meshes_at(moved), what="the wall redrawn at its new place")
     finally:
         server.stop()
+
+
+def test_a_lesson_without_a_new_step_shows_no_new_step_button(tab) -> None:
+    client, _ = tab
+    message = client.wait_for(lambda m: (m.get("props") or {}).get("label") == "Run")
+    assert tuple(message["props"]["options"]) == ("Reset", "Push")

@@ -165,7 +165,8 @@ class LessonSession:
 
         self.status = gui.add_markdown("Starting…")
         with gui.add_folder("Actions"):
-            buttons = gui.add_button_group("Run", options=("Reset", "New step", "Push"))
+            actions = ("Reset", "New step", "Push") if lesson.new_step else ("Reset", "Push")
+            buttons = gui.add_button_group("Run", options=actions)
             buttons.on_click(lambda event: self._commands.put(str(event.target.value)))
             if lesson.site_push:
                 self._build_site_push(gui)
