@@ -32,9 +32,15 @@ def _precise_despite_friction(params: Params, metrics: Metrics) -> bool:
 
 
 def _as_designed(params: Params, metrics: Metrics) -> bool:
-    stiffness_error = abs(metrics.measured_stiffness_n_m / params.stiffness_x_n_m - 1.0)
-    ratio_error = abs(metrics.measured_damping_ratio / metrics.expected_damping_ratio - 1.0)
-    return params.push_force_n >= 5.0 and stiffness_error < 0.05 and ratio_error < 0.15
+    # Relative errors written without a division: K_d or B_d may be set to 0 (never "as
+    # designed", but no crash either); NaN (nothing measured) fails the comparisons.
+    stiffness = params.stiffness_x_n_m
+    ratio = metrics.expected_damping_ratio
+    return (
+        params.push_force_n >= 5.0
+        and abs(metrics.measured_stiffness_n_m - stiffness) < 0.05 * stiffness
+        and abs(metrics.measured_damping_ratio - ratio) < 0.15 * ratio
+    )
 
 
 CHALLENGES = (
