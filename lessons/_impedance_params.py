@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -280,6 +281,9 @@ class Metrics:
     force_oscillation_n: float
     contact_behaviour: str
     comparison: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: The admittance inner loop's sampling limit on K_D at the run's last pose [N·m·s/rad]:
+    #: above it the sampled joint loop chatters (see lab.controllers.admittance).
+    inner_kd_limit_nms_rad: float = math.nan
 
 
 # -- building ------------------------------------------------------------------------------------

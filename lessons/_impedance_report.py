@@ -146,6 +146,22 @@ def run_rows(run: LessonRun[Params, Metrics]) -> list[list[str]]:
             _cell(m.measured_damping_ratio, ".2f"),
             f"claimed {m.expected_damping_ratio:.2f}",
         ],
+        *(
+            [
+                [
+                    "inner K_D limit (≈ chatter onset)",
+                    _cell(m.inner_kd_limit_nms_rad, ".0f", " N·m·s/rad"),
+                    f"inner K_D {p.inner_kd_nms_rad:g} N·m·s/rad"
+                    + (
+                        " (above the limit)"
+                        if p.inner_kd_nms_rad > m.inner_kd_limit_nms_rad
+                        else ""
+                    ),
+                ]
+            ]
+            if p.controller == "admittance"
+            else []
+        ),
         [
             "free-motion error at rest",
             _cell(m.free_rest_error_mm, ".3g", " mm"),

@@ -30,11 +30,15 @@
    does: it *is* force feedback.
 5. Pick the soft spring pad: both controllers are stable, and both press less than commanded:
    the pad and the virtual spring are in series, F = F_c / (1 + K_d / K_pad).
-6. Turn up the F/T noise and lower the force filter: admittance control (and shaping) feel it;
+6. Admittance: raise the inner K_D. Sampled every h = 1 ms, the joint velocity loop survives
+   only while K_D·h·λ_max(M⁻¹) < 2 (the report's "inner K_D limit", at the run's last pose); a
+   little above it the elbow chatters between the torque limits (on the sim: quiet at 1.05× the
+   estimate, chattering at 1.2×).
+7. Turn up the F/T noise and lower the force filter: admittance control (and shaping) feel it;
    plain impedance control does not use the sensor at all.
-7. In the browser, drag the target gizmo and push the tip with the push buttons: the arrows are
+8. In the browser, drag the target gizmo and push the tip with the push buttons: the arrows are
    the commanded force (blue) and the F/T sensor's measured force (red).
-8. Run **Compare impedance vs admittance**: both controllers on this scenario, on a 3·10⁵ N/m
+9. Run **Compare impedance vs admittance**: both controllers on this scenario, on a 3·10⁵ N/m
    wall and on a 1000 N/m pad fill the table with what the sim measured, next to the textbook's
    (headless, ``robot-lab run impedance_admittance --json`` does it by default).
 
@@ -91,7 +95,7 @@ import mujoco
 import numpy as np
 
 from lab.analysis.step_metrics import step_metrics
-from lab.controllers.admittance import AdmittanceController
+from lab.controllers.admittance import AdmittanceController, inner_damping_limit_nms_rad
 from lab.controllers.impedance import ImpedanceController
 from lab.errors import LabError
 from lab.lesson import (
@@ -368,7 +372,23 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
         contact_losses=touch.losses,
         force_oscillation_n=touch.oscillation_n,
         contact_behaviour=touch.behaviour,
+        inner_kd_limit_nms_rad=(
+            inner_kd_limit_at(model, trace.q[-1], float(trace.t_s[1] - trace.t_s[0]))
+            if len(trace) >= 2
+            else math.nan
+        ),
     )
+
+
+def inner_kd_limit_at(model: mujoco.MjModel, q_rad: np.ndarray, dt_s: float) -> float:
+    """The inner loop's K_D sampling limit 2/(h·λ_max(M⁻¹)) at ``q_rad`` [N·m·s/rad], with M
+    from MuJoCo at that pose and h = ``dt_s`` the control period."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = q_rad
+    mujoco.mj_forward(model, data)
+    mass = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass)
+    return inner_damping_limit_nms_rad(mass, dt_s)
 
 
 def run_scenario(params: Params, duration_s: float = sc.SCENARIO_END_S) -> SimulationResult:

@@ -21,6 +21,7 @@ from lab.sim.assets import load_model
 from lab.sim.environment import joint_angles_at
 from lab.sim.trace import Trace
 from lessons import _impedance_scenarios as sc
+from lessons._impedance_report import run_rows
 from lessons.impedance_admittance import LESSON, STIFF_WALL_N_M, Metrics, Params, build_simulation
 
 MODEL = load_model("arm2.xml")
@@ -518,3 +519,29 @@ def test_the_lesson_runs_live_in_a_browser_tab_with_the_gizmo_and_a_controller_s
             assert np.all(np.isfinite(session.simulation.q_rad))
     finally:
         server.stop()
+
+
+def test_above_the_inner_kd_limit_the_report_names_the_admittance_arm_chatters() -> None:
+    base = dataclasses.replace(LESSON.default_params(), controller="admittance", environment="free")
+    limit = run_lesson(LESSON, base).metrics.inner_kd_limit_nms_rad
+    assert 40.0 < limit < 200.0, f"a limit inside the slider's range: {limit:.0f} N·m·s/rad"
+
+    def torque_jitter_nm(kd: float) -> float:
+        """Period-to-period change of the motor torques over the last 0.3 s, at the pose
+        where the limit was computed (the run's last)."""
+        run = run_lesson(LESSON, dataclasses.replace(base, inner_kd_nms_rad=kd))
+        return float(np.abs(np.diff(run.result.trace.tau[-300:], axis=0)).max())
+
+    # The narrative: "quiet at 1.05× the estimate, chattering at 1.2×".
+    below, above = torque_jitter_nm(1.05 * limit), torque_jitter_nm(1.2 * limit)
+    assert below < 0.5, f"at 1.05× the limit the loop is quiet: {below:.3g} N·m per period"
+    assert above > 10 * below and above > 5.0, (
+        f"above it the joint loop chatters: {above:.3g} N·m per period (below: {below:.3g})"
+    )
+    rows = {
+        row[0]: row
+        for row in run_rows(
+            run_lesson(LESSON, dataclasses.replace(base, inner_kd_nms_rad=1.2 * limit))
+        )
+    }
+    assert "above the limit" in rows["inner K_D limit (≈ chatter onset)"][2]
