@@ -184,12 +184,28 @@ def _print_table(title: str, run: Any) -> None:
     for key, value in summary.items():
         if key in ("challenges", "diverged", "divergence_reason"):
             continue
-        shown = _format_value(value)
-        print(f"  {key:<26} {shown}")
+        _print_entry(key, value, indent=2)
     print("Challenges")
     for challenge in run.challenges:
         mark = "PASS" if challenge.passed else "fail"
         print(f"  [{mark}] {challenge.title}: {challenge.spec}")
+
+
+def _print_entry(key: str, value: Any, indent: int) -> None:
+    """One metric; a nested table (a comparison per controller, a rule's metrics) as indented
+    rows, a list of records (chirp points) as one row per record."""
+    pad = " " * indent
+    if isinstance(value, dict) and value:
+        print(f"{pad}{key}")
+        for inner_key, inner in value.items():
+            _print_entry(str(inner_key), inner, indent + 2)
+    elif isinstance(value, list) and value and all(isinstance(item, dict) for item in value):
+        print(f"{pad}{key}")
+        for item in value:
+            fields = "  ".join(f"{name} {_format_value(v)}" for name, v in item.items())
+            print(f"{pad}  {fields}")
+    else:
+        print(f"{pad}{key:<{max(28 - indent, 1)}} {_format_value(value)}")
 
 
 def _format_value(value: Any) -> str:

@@ -283,3 +283,18 @@ def test_a_measurement_that_reports_progress_continues_the_runs_bar() -> None:
     assert [v for v in seen if v > MEASURE_START][:4] == pytest.approx(
         [MEASURE_START + (1 - MEASURE_START) * k / 4 for k in range(1, 5)]
     )
+
+
+def test_the_table_prints_nested_results_as_indented_rows_not_python_literals(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code = main(["run", "ziegler_nichols", "--duration", "1"])
+    out = capsys.readouterr().out
+    assert code == 0
+    metrics = out.split("Challenges")[0]
+    assert "{" not in metrics and "'" not in metrics, f"a dict literal leaked in:\n{metrics}"
+    lines = out.splitlines()
+    gains = lines.index("  gains")
+    assert lines[gains + 1].startswith("    ") and lines[gains + 2].startswith("      kp"), (
+        "each rule's gains as an indented block"
+    )
