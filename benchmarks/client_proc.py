@@ -22,7 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from viser_client import ViserClient, gui_update  # noqa: E402
 
-REPORT_IMAGE_LABEL = "step response"
+from lab.server.session import REPORT_IMAGE_LABEL  # noqa: E402
+
 KP_LABEL = "Kp"
 #: In the scene benchmark every client presses "New step" this often [s].
 STEP_PERIOD_S = 1.0

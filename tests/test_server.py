@@ -16,7 +16,7 @@ from lab.controllers.base import Command
 from lab.errors import LabError
 from lab.server.app import LabServer, is_loopback
 from lab.server.protocol_client import ProtocolClient
-from lab.server.session import LessonSession
+from lab.server.session import REPORT_IMAGE_LABEL, LessonSession
 from lessons import LESSONS
 
 
@@ -137,8 +137,7 @@ def test_a_slider_change_sends_a_new_report_image(two_tabs) -> None:
     wait_until(lambda: first_session.stats.reports >= 1, what="the first report")
     image = first.wait_for(
         lambda m: (
-            m.get("type") == "GuiImageMessage"
-            and (m["props"].get("label") or "").startswith("report")
+            m.get("type") == "GuiImageMessage" and m["props"].get("label") == REPORT_IMAGE_LABEL
         )
     )
     reports_before = first_session.stats.reports

@@ -61,6 +61,8 @@ SCOPE_REFRESH_S = 0.1
 #: Widths of the docked control panel (left) and report panel (right) [px].
 CONTROL_PANEL_WIDTH_PX = 380
 REPORT_PANEL_WIDTH_PX = 560
+#: The report image's label (benchmarks find the image by it).
+REPORT_IMAGE_LABEL = "report: a headless run of the current settings"
 #: A live push lasts this long [s].
 LIVE_PUSH_DURATION_S = 0.15
 #: A Cartesian push (lessons with ``site_push``): force range [N] and duration range [s].
@@ -197,7 +199,7 @@ class LessonSession:
         with panel.add_tab("Report", viser.Icon.CHART_LINE):
             self.report_image = gui.add_image(
                 np.full((500, 800, 3), 255, dtype=np.uint8),
-                label="report: a headless run of the current settings",
+                label=REPORT_IMAGE_LABEL,
                 format="jpeg",
                 jpeg_quality=88,
             )
