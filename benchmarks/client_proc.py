@@ -1,6 +1,6 @@
 """Websocket clients for the server benchmarks, run as a separate process (as browsers are).
 
-    python benchmarks/client_proc.py latency PORT [--singles N] [--drags N]
+    python benchmarks/client_proc.py latency PORT [--singles N] [--drags N] [--slider LABEL]
     python benchmarks/client_proc.py scene PORT [--clients N] [--windows N] [--window-s S]
 
 It talks to the parent on stdout, one line each: ``phase NAME`` when a phase starts or ends (the
@@ -92,19 +92,21 @@ async def wait_for(predicate: Any, timeout_s: float, what: str) -> None:
         await asyncio.sleep(0.02)
 
 
-async def run_latency(port: int, singles: int, drags: int) -> dict[str, Any]:
+async def run_latency(
+    port: int, singles: int, drags: int, slider_label: str = KP_LABEL
+) -> dict[str, Any]:
     watcher = ImageWatcher()
     client = ViserClient(f"ws://127.0.0.1:{port}", watcher.on_message)
     await client.connect()
     await wait_for(
         lambda: (
-            client.find_gui("GuiSliderMessage", KP_LABEL) is not None
+            client.find_gui("GuiSliderMessage", slider_label) is not None
             and client.find_gui("GuiImageMessage", REPORT_IMAGE_LABEL) is not None
         ),
         20.0,
-        "the Kp slider and the report image",
+        f"the {slider_label} slider and the report image",
     )
-    kp = client.find_gui("GuiSliderMessage", KP_LABEL)
+    kp = client.find_gui("GuiSliderMessage", slider_label)
     image = client.find_gui("GuiImageMessage", REPORT_IMAGE_LABEL)
     assert kp is not None and image is not None
     watcher.uuid = image["uuid"]
@@ -322,13 +324,14 @@ def main() -> None:
     parser.add_argument("port", type=int)
     parser.add_argument("--singles", type=int, default=24)
     parser.add_argument("--drags", type=int, default=5)
+    parser.add_argument("--slider", default=KP_LABEL, help="label prefix of the slider moved")
     parser.add_argument("--clients", type=int, default=10)
     parser.add_argument("--windows", type=int, default=3)
     parser.add_argument("--window-s", type=float, default=10.0)
     parser.add_argument("--drag-window", action="store_true", help="add a window with a drag")
     args = parser.parse_args()
     if args.mode == "latency":
-        result = asyncio.run(run_latency(args.port, args.singles, args.drags))
+        result = asyncio.run(run_latency(args.port, args.singles, args.drags, args.slider))
     else:
         result = asyncio.run(
             run_scene(args.port, args.clients, args.windows, args.window_s, args.drag_window)

@@ -260,13 +260,13 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
 
 
 @contextlib.contextmanager
-def lab_server() -> Any:
+def lab_server(default_lesson: str = "pid_terms") -> Any:
     """A real LabServer on a free loopback port (viser's banner kept off our output)."""
     from lab.server.app import LabServer
     from lessons import LESSONS
 
     with contextlib.redirect_stdout(io.StringIO()):
-        server = LabServer(LESSONS, "pid_terms", host="127.0.0.1", port=0)
+        server = LabServer(LESSONS, default_lesson, host="127.0.0.1", port=0)
     try:
         yield server
     finally:
@@ -383,6 +383,55 @@ def bench_latency(summary: Summary, singles: int = 24, drags: int = 5) -> None:
         f"≤ {ms(LATENCY_P95_TARGET_S)} (assumed)",
         bool(finals) and max(finals) <= LATENCY_P95_TARGET_S,
     )
+
+
+# -- benchmark 5: slider → new plot in the other lessons --------------------------------------
+
+#: Lesson → the slider benchmark 5 moves (a label prefix).
+LESSON_SLIDERS = {
+    "frequency_response": "Kp",
+    "impedance_admittance": "K_d x",
+    "lqr": "log10 Q_angle",
+    "pole_placement": "ωn",
+}
+
+
+def bench_lesson_latency(summary: Summary, singles: int = 12) -> None:
+    """Benchmark 2's single changes, in the lessons whose report costs more than pid_terms'."""
+    section(f"5. Slider → new plot latency in the other lessons ({singles} changes each)")
+    for lesson, slider in LESSON_SLIDERS.items():
+        with lab_server(lesson) as server:
+            try:
+                result = run_clients(
+                    [
+                        "latency",
+                        str(server.port),
+                        "--singles",
+                        str(singles),
+                        "--drags",
+                        "0",
+                        "--slider",
+                        slider,
+                    ],
+                    lambda name, proc: None,
+                    timeout_s=120.0,
+                )
+            except RuntimeError as error:
+                print(f"  {lesson}: failed: {error}".splitlines()[0])
+                continue
+        single = result["single_latencies_s"]
+        print(
+            f"  {lesson:<22} slider {slider!r}: median {ms(med(single))}, p95 "
+            f"{ms(pct(single, 95))}, max {ms(max(single) if single else math.nan)} "
+            f"(timeouts {result['single_timeouts']})"
+        )
+        summary.add(
+            f"5. slider→plot, {lesson}",
+            ms(med(single)),
+            f"p95 {ms(pct(single, 95))}",
+            "—",
+            None,
+        )
 
 
 # -- benchmark 3: scene rate to 10 clients ----------------------------------------------------
@@ -585,7 +634,7 @@ def main() -> int:
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4,5", help="which benchmarks, e.g. 1,3")
     parser.add_argument("--clients", type=int, default=10, help="clients in benchmark 3")
     args = parser.parse_args()
     chosen = {part.strip() for part in args.only.split(",")}
@@ -600,6 +649,7 @@ def main() -> int:
         ("2", bench_latency),
         ("3", lambda summary: bench_scene(summary, clients=args.clients)),
         ("4", bench_lessons),
+        ("5", bench_lesson_latency),
     ]
     for key, bench in steps:
         if key not in chosen:
