@@ -348,3 +348,25 @@ def test_an_experiment_runs_from_its_button_with_a_progress_bar(render_processes
             assert "**40**" in session.experiment_widgets["double"]["result"].content
     finally:
         lab_server.stop()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lesson_name", [n for n, lesson in LESSONS.items() if lesson.experiments])
+def test_each_lessons_first_experiment_runs_from_its_button_in_the_render_process(
+    lesson_name: str,
+) -> None:
+    experiment = LESSONS[lesson_name].experiments[0]
+    lab_server = LabServer(LESSONS, lesson_name, port=0, render_processes=1)
+    try:
+        with ProtocolClient(lab_server.url) as tab:
+            wait_until(lambda: len(lab_server.sessions) == 1, what="the session")
+            (session,) = lab_server.sessions.values()
+            tab.send_gui_value(tab.gui_uuid(f"Run: {experiment.title}"), True)
+            wait_until(lambda: experiment.name in session.experiment_results, 90, "the experiment")
+            widgets = session.experiment_widgets[experiment.name]
+            assert session.experiment_results[experiment.name], "a summary came back"
+            assert widgets["image"].visible, "its figure is shown"
+            assert "Could not run" not in widgets["result"].content
+            wait_until(lambda: session.stats.frames > 5, what="the live arm kept running")
+    finally:
+        lab_server.stop()
