@@ -173,3 +173,60 @@ def test_dragging_the_target_gizmo_with_the_mouse_moves_x_d_and_stays_in_its_box
         assert moved[2] == pytest.approx(start[2], abs=0.02), "an x drag must not move z"
     finally:
         context.close()
+
+
+def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(browser) -> None:
+    from lessons import LESSONS
+
+    lab_server = LabServer(
+        {"impedance_admittance": LESSONS["impedance_admittance"]}, "impedance_admittance", port=0
+    )
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    try:
+        page.goto(lab_server.url)
+        wait_until(lambda: latest_session(lab_server) is not None, 20, "the tab's session")
+        session = latest_session(lab_server)
+        wait_until(lambda: session.stats.frames > 10, 20, "live frames")
+        page.wait_for_selector("canvas", timeout=20_000)
+        camera = session.client.camera
+        canvas = page.locator("canvas").first
+        model = session.simulation.model
+        wall = model.body("wall").id
+        half = model.geom_size[model.geom("wall_box").id]
+        # A point on the wall's face towards the camera, above the arm, where nothing else is.
+        on_wall = model.body_pos[wall] + np.array([-half[0], -0.5 * half[1], 0.55])
+        in_mjcf = np.array([2.0 - half[0], -0.5 * half[1], on_wall[2]])  # where the MJCF has it
+
+        def pixel(shot: np.ndarray, point: np.ndarray) -> np.ndarray:
+            u, v = project(camera, point)
+            scale = shot.shape[1] / camera.image_width
+            row, col = int(v * scale), int(u * scale)
+            assert 3 <= row < shot.shape[0] - 3 and 3 <= col < shot.shape[1] - 3, (
+                f"{point} projects off the canvas ({u:.0f}, {v:.0f})"
+            )
+            return shot[row - 3 : row + 4, col - 3 : col + 4].reshape(-1, 3).mean(axis=0)
+
+        deadline = time.perf_counter() + 30.0
+        while True:
+            time.sleep(1.0)
+            shot = np.asarray(
+                Image.open(io.BytesIO(canvas.screenshot())).convert("RGB"), dtype=float
+            )
+            wall_rgb, background = pixel(shot, on_wall), shot[5:15, 5:15].reshape(-1, 3).mean(0)
+            if np.abs(wall_rgb - background).max() > 25 or time.perf_counter() > deadline:
+                break
+        assert np.abs(wall_rgb - background).max() > 25, (
+            f"the wall should be drawn at x = {on_wall[0]:.2f} m: pixel {wall_rgb.round()} "
+            f"against the background {background.round()}"
+        )
+        try:
+            stale = pixel(shot, in_mjcf)
+        except AssertionError:
+            return  # x = 2 m is off the canvas: nothing drawn there can be seen either
+        assert np.abs(stale - background).max() < 25, (
+            f"nothing should be drawn where the MJCF had the wall: pixel {stale.round()}"
+        )
+    finally:
+        context.close()
+        lab_server.stop()
