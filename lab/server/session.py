@@ -62,7 +62,7 @@ SCOPE_REFRESH_S = 0.1
 CONTROL_PANEL_WIDTH_PX = 380
 REPORT_PANEL_WIDTH_PX = 560
 #: The report image's label (benchmarks find the image by it).
-REPORT_IMAGE_LABEL = "report: a headless run of the current settings"
+REPORT_IMAGE_LABEL = "report: a headless run of the current settings (⤢ below it: full size)"
 #: A live push lasts this long [s].
 LIVE_PUSH_DURATION_S = 0.15
 #: A Cartesian push (lessons with ``site_push``): force range [N] and duration range [s].
