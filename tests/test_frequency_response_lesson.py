@@ -20,20 +20,18 @@ from test_frequency_response import python_control_loop
 from lab.errors import LabError
 from lab.lesson import LessonRun, run_lesson
 from lab.plots import figure_to_rgb, new_figure, save_figure
-from lessons.frequency_response import (
+from lessons._frequency_response_model import (
     BANDWIDTH_GOAL_HZ,
-    EXPERIMENTS,
     GM_GOAL_DB,
-    LESSON,
     OVERSHOOT_AGREEMENT_PCT,
     PM_GOAL_DEG,
     REPORT_FREQUENCIES_HZ,
     STEP_TIME_S,
     Params,
-    apply_params,
-    build_simulation,
     plant_of,
 )
+from lessons._frequency_response_report import EXPERIMENTS
+from lessons.frequency_response import LESSON, apply_params, build_simulation
 
 H = 0.001
 #: A short chirp for the tests: resolved from about 0.5 Hz.
