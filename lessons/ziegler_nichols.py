@@ -66,256 +66,44 @@ N keeps only the first harmonic of the square wave, so the estimate is a few per
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-from dataclasses import dataclass, field
-from typing import Any
 
 import mujoco
 import numpy as np
 from matplotlib.figure import Figure
-from scipy.optimize import brentq
 
-from lab.analysis.step_metrics import step_metrics
-from lab.controllers.base import Command, Observation
 from lab.controllers.gravity import OperatingPointPid
-from lab.controllers.pid import Pid, PidGains, PidOptions
+from lab.controllers.pid import PidOptions
 from lab.lesson import (
     Challenge,
-    Experiment,
-    ExperimentResult,
     Lesson,
     LessonRun,
     step_metric_fields,
 )
-from lab.parameters import choice, slider, toggle
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
-from lab.sim.trace import Trace
 from lab.tuning import (
-    FopdtFit,
-    FopdtModel,
-    JointPlant,
     Relay,
-    cohen_coon,
-    decay_ratio,
-    fit_fopdt,
-    growth_ratio,
-    joint_parameters,
-    relay_experiment,
-    tyreus_luyben,
-    ultimate_gain_search,
-    ziegler_nichols,
 )
 from lab.tuning.joint_plant import LawController
-
-#: Actuator time constant T_a [s] and measurement delay θ [s]: they give P control a finite Ku.
-ACTUATOR_LAG_S = 0.05
-MEASUREMENT_DELAY_S = 0.03
-#: The reference steps at this time [s] of a live run.
-STEP_TIME_S = 0.2
-#: Open-loop torque step of the FOPDT experiment [N·m] and its length [s].
-OPEN_LOOP_STEP_NM = 0.2
-OPEN_LOOP_DURATION_S = 8.0
-#: Length of one closed-loop comparison run after the step [s].
-COMPARE_DURATION_S = 10.0
-RULES = ("manual_p", "zn_p", "zn_pi", "zn_pid", "tyreus_luyben", "cohen_coon")
-COMPARED = RULES[1:]
-
-
-@dataclass(frozen=True)
-class Params:
-    """The Ziegler–Nichols lesson's parameters."""
-
-    rule: str = choice(
-        "zn_pid", RULES, label="rule", help="Which gains the live arm uses", group="Controller"
-    )
-    kp: float = slider(
-        0.5,
-        low=0.0,
-        high=3.0,
-        step=0.01,
-        unit="N·m/rad",
-        label="Kp (manual P)",
-        help="P-only gain of the 'manual_p' rule: raise it until the ringing is sustained",
-        group="Controller",
-    )
-    operating_angle_rad: float = slider(
-        0.5,
-        low=0.2,
-        high=1.57,
-        step=0.01,
-        unit="rad",
-        label="operating angle",
-        help="Angle q0 the joint is held about (0 hangs down, 1.57 horizontal)",
-        group="Plant",
-    )
-    step_rad: float = slider(
-        0.02,
-        low=0.001,
-        high=0.1,
-        step=0.001,
-        unit="rad",
-        label="step",
-        help="Closed-loop step about q0 (keep it ≤ 0.01 rad held horizontal)",
-        group="Plant",
-    )
-    torque_limit_nm: float = slider(
-        20.0,
-        low=1.0,
-        high=50.0,
-        step=0.5,
-        unit="N·m",
-        label="torque limit",
-        help="Motor saturation",
-        group="Plant",
-    )
-    relay_amplitude_nm: float = slider(
-        0.05,
-        low=0.01,
-        high=0.5,
-        step=0.01,
-        unit="N·m",
-        label="relay amplitude d",
-        help="The relay switches the torque to τ0 ± d",
-        group="Experiments",
-    )
-    relay_hysteresis_rad: float = slider(
-        0.0,
-        low=0.0,
-        high=0.005,
-        step=0.0001,
-        unit="rad",
-        label="relay hysteresis ε",
-        help="Half-width of the relay's switching band (a noise band)",
-        group="Experiments",
-    )
-    live_relay: bool = toggle(
-        False,
-        label="live relay",
-        help="The live arm runs the relay test: watch the limit cycle grow and settle",
-        group="Controller",
-    )
-    measure_on_sim: bool = toggle(
-        False,
-        label="measure on the sim (headless)",
-        help="Headless runs also do the relay test and the rule comparison (slower)",
-        group="Experiments",
-    )
-
-
-@dataclass(frozen=True)
-class Metrics:
-    """The live step's metrics, the model's Ku/Tu, every rule's gains (and, measured, the sim's)."""
-
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
-    decay_ratio: float
-    peak_ratio: float
-    ku_model: float
-    tu_model: float
-    ku: float
-    tu: float
-    gains: dict[str, dict[str, float]] = field(default_factory=dict)
-    rule_metrics: dict[str, dict[str, float | None]] = field(default_factory=dict)
-
-
-# -- the plant and its model ---------------------------------------------------------------------
-
-
-def plant_of(params: Params) -> JointPlant:
-    return JointPlant(
-        params.operating_angle_rad, ACTUATOR_LAG_S, MEASUREMENT_DELAY_S, params.torque_limit_nm
-    )
-
-
-@functools.cache
-def ultimate_model(plant: JointPlant) -> tuple[float, float]:
-    """Ku, Tu at the phase crossover of G(jω) = e^{-jωθ}/((T_a jω+1)(I(jω)² + b jω + k))."""
-    p = joint_parameters(plant)
-    inertia, b, k = p.inertia_kg_m2, p.damping_nms_rad, p.stiffness_nm_rad
-    lag, delay = plant.actuator_lag_s, plant.measurement_delay_s
-
-    def phase_past(omega: float) -> float:  # ∠G + π, continuous for ω > 0
-        return (
-            math.pi
-            - omega * delay
-            - math.atan(lag * omega)
-            - math.atan2(b * omega, k - inertia * omega**2)
-        )
-
-    omegas = np.geomspace(1e-2, 1e3, 2000)
-    signs = np.sign([phase_past(w) for w in omegas])
-    i = int(np.flatnonzero(np.diff(signs) < 0)[0])
-    omega = float(brentq(phase_past, omegas[i], omegas[i + 1], xtol=1e-12))
-    magnitude = math.hypot(1.0, lag * omega) * abs(complex(k - inertia * omega**2, b * omega))
-    return magnitude, 2 * math.pi / omega
-
-
-@functools.cache
-def fopdt_model(plant: JointPlant) -> FopdtFit:
-    """The FOPDT fit of the linear model's open-loop torque step (exact ZOH; no simulation)."""
-    from scipy.linalg import expm
-
-    p = joint_parameters(plant)
-    inertia, b, k, lag = (
-        p.inertia_kg_m2,
-        p.damping_nms_rad,
-        p.stiffness_nm_rad,
-        plant.actuator_lag_s,
-    )
-    # x = (q, q̇, τ):  I q̈ = τ − b q̇ − k q,  T_a τ̇ = u − τ
-    A = np.array([[0, 1, 0], [-k / inertia, -b / inertia, 1 / inertia], [0, 0, -1 / lag]])
-    B = np.array([0.0, 0.0, OPEN_LOOP_STEP_NM / lag])
-    dt = 0.005
-    t = np.arange(0.0, OPEN_LOOP_DURATION_S, dt)
-    Phi = expm(np.block([[A, B[:, None]], [np.zeros((1, 4))]]) * dt)
-    x, y = np.zeros(4), np.zeros(len(t))
-    x[3] = 1.0
-    for i in range(len(t)):
-        y[i] = x[0]
-        x = Phi @ x
-    delayed = np.interp(t - plant.measurement_delay_s, t, y, left=0.0)
-    return fit_fopdt(t, delayed, OPEN_LOOP_STEP_NM, step_time_s=0.0)
-
-
-def rule_gains(ku: float, tu: float, fopdt: FopdtModel, manual_kp: float) -> dict[str, PidGains]:
-    """Every rule's gains from Ku, Tu (closed-loop tables) and K, L, T (Cohen–Coon)."""
-    return {
-        "manual_p": PidGains(manual_kp),
-        "zn_p": ziegler_nichols(ku, tu, "p").gains,
-        "zn_pi": ziegler_nichols(ku, tu, "pi").gains,
-        "zn_pid": ziegler_nichols(ku, tu, "pid").gains,
-        "tyreus_luyben": tyreus_luyben(ku, tu, "pid").gains,
-        "cohen_coon": cohen_coon(*fopdt, "pid").gains,
-    }
-
-
-def model_gains(params: Params) -> dict[str, PidGains]:
-    plant = plant_of(params)
-    ku, tu = ultimate_model(plant)
-    return rule_gains(ku, tu, fopdt_model(plant).tangent, params.kp)
-
-
-class OpenLoopStep:
-    """No feedback: the torque τ0, stepped by OPEN_LOOP_STEP_NM at ``step_time_s``."""
-
-    def __init__(self, tau0_nm: float, step_time_s: float) -> None:
-        self.tau0_nm, self.step_time_s = tau0_nm, step_time_s
-        self.dt_s = 0.001
-
-    def reset(self) -> None:
-        """No state."""
-
-    def compute(self, observation: Observation) -> Command:
-        step = OPEN_LOOP_STEP_NM if observation.t_s >= self.step_time_s else 0.0
-        tau = np.array([self.tau0_nm + step])
-        return Command(tau=tau, terms={"open_loop": tau})
-
+from lessons._ziegler_nichols_experiments import (
+    EXPERIMENTS,
+    compare,
+    run_relay,
+)
+from lessons._ziegler_nichols_model import (
+    STEP_TIME_S,
+    Metrics,
+    Params,
+    _json_ready,
+    _operating_point_pid,
+    fopdt_model,
+    model_gains,
+    plant_of,
+    rule_gains,
+    step_summary,
+    ultimate_model,
+)
 
 # -- the live arm --------------------------------------------------------------------------------
 
@@ -333,11 +121,6 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
     simulation.initial_tau_nm = np.array([tau0])
     simulation.reset()
     return simulation
-
-
-def _operating_point_pid(gains: PidGains, tau0_nm: float, limit_nm: float) -> OperatingPointPid:
-    """The rule's PID at 1 kHz about q0, saturated at the torque limit."""
-    return OperatingPointPid(Pid(gains, 0.001, PidOptions(output_limit_nm=limit_nm)), tau0_nm)
 
 
 def _live_controller(params: Params, tau0_nm: float) -> OperatingPointPid | LawController:
@@ -378,18 +161,6 @@ def new_step(simulation: Simulation, params: Params) -> None:
     simulation.reference = StepReference(current, destination, now)
 
 
-def step_summary(trace: Trace, step_time_s: float, q0: float, target: float) -> dict[str, float]:
-    """Step metrics, decay ratio and peak ratio of the joint's response from ``step_time_s``."""
-    t, q, tau = trace.t_s, trace.q[:, 0], trace.tau[:, 0]
-    step = step_metrics(t, q, target, u=tau, step_time_s=step_time_s, y_initial=q0)
-    after = t >= step_time_s
-    return {
-        **step_metric_fields(step),
-        "decay_ratio": decay_ratio(q[after], step.final_value, q0),
-        "peak_ratio": growth_ratio(t[after], q[after]).ratio,
-    }
-
-
 def measure(
     params: Params, result: SimulationResult, progress: ProgressCallback | None = None
 ) -> Metrics:
@@ -427,10 +198,6 @@ def measure(
         gains={rule: dataclasses.asdict(g) for rule, g in gains.items()},
         rule_metrics=compared,
     )
-
-
-def _json_ready(summary: dict[str, float]) -> dict[str, float | None]:
-    return {key: value if math.isfinite(value) else None for key, value in summary.items()}
 
 
 # -- challenges ----------------------------------------------------------------------------------
@@ -495,228 +262,6 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
         fontsize=7,
         family="monospace",
     )
-
-
-# -- experiments ---------------------------------------------------------------------------------
-
-
-def run_relay(params: Params) -> Any:
-    return relay_experiment(
-        plant_of(params), params.relay_amplitude_nm, params.relay_hysteresis_rad
-    )
-
-
-def _gain_search_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
-    progress(0.05)
-    plant = plant_of(params)
-    ku_model, tu_model = ultimate_model(plant)
-    search = ultimate_gain_search(
-        plant, 0.4 * ku_model, 3.0 * ku_model, step=params.step_rad, duration_s=10.0
-    )
-    progress(1.0)
-    trials = [(t.kp, t.peak_ratio) for t in search.trials]
-    summary = {
-        "ku": search.ku,
-        "tu": search.tu,
-        "trials": len(trials),
-        "ku_model": ku_model,
-        "tu_model": tu_model,
-    }
-    markdown = (
-        f"{len(trials)} P-only trials bracket Ku = **{search.ku:.3g} N·m/rad** (model {ku_model:.3g}), "
-        f"Tu = **{search.tu:.3g} s** (model {tu_model:.3g}): below Ku the ringing decays, above it grows."
-    )
-    data = {
-        "trials": trials,
-        "ku": search.ku,
-        "t": search.trace.t_s,
-        "y": search.trace.y,
-        "kp": search.trials[-1].kp,
-    }
-    return ExperimentResult(summary, markdown, data)
-
-
-def _gain_search_draw(figure: Figure, result: ExperimentResult) -> None:
-    data = result.data
-    ratios, trace = figure.subplots(2, 1)
-    kp, rho = zip(*data["trials"], strict=True)
-    ratios.semilogy(kp, np.clip(rho, 1e-3, 1e3), "o")
-    ratios.axhline(1.0, color="k", lw=0.8)
-    ratios.axvline(data["ku"], color="tab:red", ls="--", label=f"Ku = {data['ku']:.3g}")
-    ratios.set_xlabel("Kp [N·m/rad]")
-    ratios.set_ylabel("peak ratio per cycle")
-    ratios.legend(fontsize=8)
-    trace.plot(data["t"], data["y"])
-    trace.set_xlabel("time [s]")
-    trace.set_ylabel("measured angle [rad]")
-    trace.set_title("the trial closest to a sustained ringing")
-
-
-def _relay_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
-    progress(0.05)
-    relay = run_relay(params)
-    ku_model, tu_model = ultimate_model(plant_of(params))
-    progress(1.0)
-    ku_off, tu_off = 100 * (relay.ku / ku_model - 1), 100 * (relay.tu / tu_model - 1)
-    summary = {
-        "ku": relay.ku,
-        "tu": relay.tu,
-        "amplitude_rad": relay.amplitude,
-        "ku_model": ku_model,
-        "tu_model": tu_model,
-        "ku_error_pct": ku_off,
-        "tu_error_pct": tu_off,
-    }
-    markdown = (
-        f"Limit cycle of amplitude a = {relay.amplitude:.3g} rad for d = {relay.relay_amplitude:g} N·m: "
-        f"Ku = 4d/(πa) = **{relay.ku:.3g} N·m/rad** ({ku_off:+.1f} % from the model), "
-        f"Tu = **{relay.tu:.3g} s** ({tu_off:+.1f} %)."
-    )
-    trace = relay.trace
-    data = {"t": trace.t_s, "u": trace.u, "y": trace.y, "q0": trace.operating_point, **summary}
-    return ExperimentResult(summary, markdown, data)
-
-
-def _relay_draw(figure: Figure, result: ExperimentResult) -> None:
-    data = result.data
-    angle, torque = figure.subplots(2, 1, sharex=True)
-    angle.plot(data["t"], data["y"])
-    angle.axhline(data["q0"], color="k", lw=0.8)
-    angle.set_ylabel("measured angle [rad]")
-    angle.set_title(
-        f"a = {data['amplitude_rad']:.3g} rad, Tu = {data['tu']:.3g} s → Ku = {data['ku']:.3g} N·m/rad"
-    )
-    torque.plot(data["t"], data["u"], color="tab:red")
-    torque.set_ylabel("relay torque [N·m]")
-    torque.set_xlabel("time [s]")
-
-
-def open_loop_step(params: Params) -> tuple[np.ndarray, np.ndarray, float]:
-    """Time, measured angle and step time of a torque step τ0 → τ0 + OPEN_LOOP_STEP_NM on the sim."""
-    plant = plant_of(params)
-    controller = OpenLoopStep(plant.gravity_torque_nm(), plant.brake_time_s)
-    trace = plant.run(
-        plant.simulation(controller), plant.brake_time_s + OPEN_LOOP_DURATION_S, math.inf
-    )
-    return trace.t_s, trace.q_measured[:, 0], plant.brake_time_s
-
-
-def _fopdt_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
-    progress(0.05)
-    t, y, t0 = open_loop_step(params)
-    progress(0.7)
-    fit = fit_fopdt(t, y, OPEN_LOOP_STEP_NM, step_time_s=t0)
-    progress(1.0)
-    K, L, T = fit.tangent
-    summary = {"K": K, "L": L, "T": T, "rms_error_rad": fit.rms_error_tangent}
-    markdown = (
-        f"Tangent fit: K = {K:.3g} rad/(N·m), L = {L:.3g} s, T = {T:.3g} s. The joint rings "
-        "(a lightly damped pendulum), so a first-order model fits it poorly; Cohen–Coon's gains "
-        "rest on this fit."
-    )
-    return ExperimentResult(summary, markdown, {"t": t, "y": y, "t0": t0, "fit": fit})
-
-
-def _fopdt_draw(figure: Figure, result: ExperimentResult) -> None:
-    data, fit = result.data, result.data["fit"]
-    axes = figure.subplots()
-    t, t0 = data["t"], data["t0"]
-    axes.plot(t, data["y"], label="measured angle")
-    axes.plot(
-        t, fit.tangent.response(t, OPEN_LOOP_STEP_NM, t0, fit.y_initial), label="FOPDT (tangent)"
-    )
-    t_line = np.linspace(t0, fit.steepest_time_s + fit.tangent.T, 50)
-    y_star = float(np.interp(fit.steepest_time_s, t, data["y"]))
-    axes.plot(
-        t_line,
-        y_star + fit.steepest_slope * (t_line - fit.steepest_time_s),
-        "k--",
-        lw=0.8,
-        label="tangent",
-    )
-    axes.set_ylim(np.min(data["y"]) - 0.01, np.max(data["y"]) + 0.01)
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel("angle [rad]")
-    axes.set_title(f"K = {fit.tangent.K:.3g}, L = {fit.tangent.L:.3g} s, T = {fit.tangent.T:.3g} s")
-    axes.legend(fontsize=8)
-
-
-def compare(
-    params: Params, progress: ProgressCallback | None = None
-) -> dict[str, tuple[dict[str, float], Trace]]:
-    """Each rule's step on the sim (model Ku, Tu; Cohen–Coon from the model's FOPDT fit)."""
-    plant = plant_of(params)
-    q0, tau0 = params.operating_angle_rad, plant.gravity_torque_nm()
-    gains = model_gains(params)
-    step_time = plant.brake_time_s + STEP_TIME_S
-    reference = StepReference(np.array([q0]), np.array([q0 + params.step_rad]), step_time)
-    results = {}
-    for k, rule in enumerate(COMPARED):
-        controller = _operating_point_pid(gains[rule], tau0, params.torque_limit_nm)
-        trace = plant.run(plant.simulation(controller, reference), step_time + COMPARE_DURATION_S)
-        results[rule] = (step_summary(trace, step_time, q0, q0 + params.step_rad), trace)
-        if progress is not None:
-            progress((k + 1) / len(COMPARED))
-    return results
-
-
-def _compare_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
-    results = compare(params, progress)
-    summary = {rule: _json_ready(metrics) for rule, (metrics, _) in results.items()}
-    markdown = "| rule | overshoot [%] | settling [s] | decay ratio | peak torque [N·m] |\n|---|---|---|---|---|\n"
-    markdown += "\n".join(
-        f"| {rule} | {m['overshoot_pct']:.1f} | {m['settling_time_s']:.2f} | {m['decay_ratio']:.2f} | {m['peak_torque_nm']:.2f} |"
-        for rule, (m, _) in results.items()
-    )
-    data = {rule: (trace.t_s, trace.q[:, 0], metrics) for rule, (metrics, trace) in results.items()}
-    return ExperimentResult(
-        summary, markdown, {"runs": data, "q0": params.operating_angle_rad, "step": params.step_rad}
-    )
-
-
-def _compare_draw(figure: Figure, result: ExperimentResult) -> None:
-    axes = figure.subplots()
-    q0, size = result.data["q0"], result.data["step"]
-    for rule, (t, q, m) in result.data["runs"].items():
-        label = f"{rule}: OS {m['overshoot_pct']:.0f} %, Ts {m['settling_time_s']:.1f} s, DR {m['decay_ratio']:.2f}"
-        axes.plot(t, (q - q0) / size, label=label)
-    axes.axhline(1.0, color="k", lw=0.8, ls="--")
-    axes.set_ylim(-0.5, 2.5)
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel("(q − q0) / step")
-    axes.legend(fontsize=7)
-
-
-EXPERIMENTS = (
-    Experiment(
-        "ultimate_gain_search",
-        "Ultimate gain search",
-        "P-only trials: raise Kp until the ringing is sustained, then bisect.",
-        _gain_search_run,
-        _gain_search_draw,
-    ),
-    Experiment(
-        "relay_test",
-        "Relay test",
-        "A relay τ0 ± d drives a limit cycle: Ku = 4d/(πa), Tu its period.",
-        _relay_run,
-        _relay_draw,
-    ),
-    Experiment(
-        "fopdt_fit",
-        "Open-loop step and FOPDT fit",
-        f"A {OPEN_LOOP_STEP_NM:g} N·m torque step without feedback, fitted with K e^(-Ls)/(Ts + 1).",
-        _fopdt_run,
-        _fopdt_draw,
-    ),
-    Experiment(
-        "compare_rules",
-        "Compare the rules",
-        "The step with ZN P, PI, PID, Tyreus–Luyben and Cohen–Coon on the same axes.",
-        _compare_run,
-        _compare_draw,
-    ),
-)
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(

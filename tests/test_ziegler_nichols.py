@@ -20,8 +20,11 @@ from lab.tuning import (
     ultimate_from_margins,
     ziegler_nichols,
 )
-from lessons import ziegler_nichols as lesson_module
-from lessons.ziegler_nichols import EXPERIMENTS, LESSON, Params, plant_of
+from lessons import _ziegler_nichols_experiments as experiments_module
+from lessons import _ziegler_nichols_model as model_module
+from lessons._ziegler_nichols_experiments import EXPERIMENTS
+from lessons._ziegler_nichols_model import Params, plant_of
+from lessons.ziegler_nichols import LESSON
 
 DEFAULTS = Params()
 
@@ -67,7 +70,7 @@ def test_each_rules_gains_are_the_table_applied_to_the_models_ku_and_tu(
         assert gains[rule] == pytest.approx(want, rel=0.02, abs=1e-12), (
             f"{rule}: the lesson's gains {gains[rule]} should be the table's {want} within 2 %"
         )
-    assert set(gains) == set(lesson_module.RULES), "one set of gains per rule"
+    assert set(gains) == set(model_module.RULES), "one set of gains per rule"
 
 
 def test_the_relay_experiment_measures_ku_and_tu_within_10_percent(margins) -> None:  # type: ignore[no-untyped-def]
@@ -79,7 +82,7 @@ def test_the_relay_experiment_measures_ku_and_tu_within_10_percent(margins) -> N
 
 
 def test_tyreus_luyben_overshoots_less_than_ziegler_nichols_pid() -> None:
-    results = lesson_module.compare(DEFAULTS)
+    results = experiments_module.compare(DEFAULTS)
     tl, zn = results["tyreus_luyben"][0], results["zn_pid"][0]
     assert tl["overshoot_pct"] < zn["overshoot_pct"], (
         f"Tyreus–Luyben detunes ZN, so it should overshoot less: "
@@ -113,8 +116,8 @@ def test_the_cli_reports_measured_and_model_ku_tu_gains_and_each_rules_metrics(
     for key in ("ku", "tu", "ku_model", "tu_model"):
         assert isinstance(report[key], float), f"{key} should be measured, got {report[key]!r}"
     assert report["ku"] == pytest.approx(report["ku_model"], rel=0.1), "relay Ku ≈ model Ku"
-    assert set(report["gains"]) == set(lesson_module.RULES), "gains of every rule"
-    assert set(report["rule_metrics"]) == set(lesson_module.COMPARED), "metrics of every rule"
+    assert set(report["gains"]) == set(model_module.RULES), "gains of every rule"
+    assert set(report["rule_metrics"]) == set(model_module.COMPARED), "metrics of every rule"
     assert "overshoot_pct" in report["rule_metrics"]["zn_pid"]
 
 
@@ -176,7 +179,8 @@ def test_robot_lab_run_measures_ku_and_tu_on_the_sim_by_default() -> None:
 
 
 def test_cohen_coon_from_the_ringing_pendulums_fopdt_fit_rings_up_at_half_a_radian() -> None:
-    from lessons.ziegler_nichols import compare, model_gains, ultimate_model
+    from lessons._ziegler_nichols_experiments import compare
+    from lessons._ziegler_nichols_model import model_gains, ultimate_model
 
     params = Params()
     ku, _ = ultimate_model(plant_of(params))
