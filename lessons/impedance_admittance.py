@@ -98,6 +98,7 @@ from lab.analysis.step_metrics import step_metrics
 from lab.controllers.admittance import AdmittanceController, inner_damping_limit_nms_rad
 from lab.controllers.impedance import ImpedanceController
 from lab.errors import LabError
+from lab.kinematics import TaskSpace
 from lab.lesson import (
     Experiment,
     ExperimentResult,
@@ -253,12 +254,18 @@ def commanded_force_world_n(controller: sc.TaskController) -> np.ndarray:
     return np.array(controller.force_command_n, dtype=float)
 
 
+def measured_force_world_n(simulation: Simulation) -> np.ndarray:
+    """The external force on the tip the F/T sensor measures now [N], world (3,): minus its
+    reading, rotated from the sensor frame."""
+    data = simulation.data
+    rotation = data.site("ee_sensor").xmat.reshape(3, 3)
+    return -(rotation @ data.sensor("ee_force").data)
+
+
 def force_arrows(simulation: Simulation) -> list[ForceArrow]:
     """The commanded force (blue) and the F/T sensor's measured force on the tip (red)."""
-    data = simulation.data
-    origin = data.site("ee").xpos.copy()
-    rotation = data.site("ee_sensor").xmat.reshape(3, 3)
-    measured = -(rotation @ data.sensor("ee_force").data)
+    origin = simulation.data.site("ee").xpos.copy()
+    measured = measured_force_world_n(simulation)
     commanded = commanded_force_world_n(_scenario_controller(simulation).inner)
     return [
         ForceArrow("commanded", origin, commanded, (31, 119, 180)),
@@ -269,11 +276,9 @@ def force_arrows(simulation: Simulation) -> list[ForceArrow]:
 def scope_sample(simulation: Simulation) -> tuple[float, ...]:
     """The live scope: the tip's x and x_d [mm], the measured (F/T) and commanded force along x
     [N] — position tracking and contact force as they happen."""
-    data = simulation.data
-    tip_x_m = float(data.site("ee").xpos[0])
+    tip_x_m = float(simulation.data.site("ee").xpos[0])
     target_x_m = float(_get_target(simulation)[0])
-    rotation = data.site("ee_sensor").xmat.reshape(3, 3)
-    measured = -(rotation @ data.sensor("ee_force").data)
+    measured = measured_force_world_n(simulation)
     commanded = commanded_force_world_n(_scenario_controller(simulation).inner)
     return (1000 * tip_x_m, 1000 * target_x_m, float(measured[0]), float(commanded[0]))
 
@@ -383,12 +388,9 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
 def inner_kd_limit_at(model: mujoco.MjModel, q_rad: np.ndarray, dt_s: float) -> float:
     """The inner loop's K_D sampling limit 2/(h·λ_max(M⁻¹)) at ``q_rad`` [N·m·s/rad], with M
     from MuJoCo at that pose and h = ``dt_s`` the control period."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = q_rad
-    mujoco.mj_forward(model, data)
-    mass = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, mass)
-    return inner_damping_limit_nms_rad(mass, dt_s)
+    task = TaskSpace(model)
+    task.update(q_rad)
+    return inner_damping_limit_nms_rad(task.mass_matrix, dt_s)
 
 
 def run_scenario(params: Params, duration_s: float = sc.SCENARIO_END_S) -> SimulationResult:

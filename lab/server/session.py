@@ -42,6 +42,7 @@ from lab.server.task_space import (
     PUSH_DIRECTIONS,
     TaskSpaceControls,
     arrow_vector_m,
+    site_id,
     site_push,
 )
 from lab.server.widgets import ParamControls
@@ -138,7 +139,7 @@ class LessonSession:
         self._build_gui(lesson_names, on_pick_lesson)
         self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
-        self._push_site = _site_id(model, lesson.push_site)
+        self._push_site = site_id(model, lesson.push_site)
         self.report_worker = ReportWorker(lesson, executor, self._show_report, self._show_error)
         self.report_worker.submit(self._params)
         self._thread = threading.Thread(
@@ -718,10 +719,3 @@ def _expired_push(disturbance: object, now_s: float) -> bool:
 
 class _SessionClosed(Exception):
     """Raised inside a long action (a sweep) when its tab has gone."""
-
-
-def _site_id(model: mujoco.MjModel, name: str) -> int | None:
-    try:
-        return int(model.site(name).id)
-    except KeyError:
-        return None

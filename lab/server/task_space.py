@@ -17,6 +17,7 @@ import threading
 import time
 from typing import Any
 
+import mujoco
 import numpy as np
 import viser
 
@@ -102,7 +103,7 @@ class TaskSpaceControls:
         self._hand_event_s = -math.inf
         self._hand_placed_m: np.ndarray | None = None
         self._arrows_shown: set[str] = set()
-        self._site = _site_id(simulation, lesson.push_site)
+        self._site = site_id(simulation.model, lesson.push_site)
         self.target_gizmo: viser.TransformControlsHandle | None = None
         self.hand_gizmo: viser.TransformControlsHandle | None = None
         target = lesson.target
@@ -279,8 +280,9 @@ def _is_hand(disturbance: object) -> bool:
     return isinstance(disturbance, SiteForce) and disturbance.source == HAND_SOURCE
 
 
-def _site_id(simulation: Simulation, name: str) -> int | None:
+def site_id(model: mujoco.MjModel, name: str) -> int | None:
+    """The id of site ``name``, or None if the model has none."""
     try:
-        return int(simulation.model.site(name).id)
+        return int(model.site(name).id)
     except KeyError:
         return None

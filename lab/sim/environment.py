@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from lab.errors import LabError
+from lab.kinematics import TaskSpace, inverse_kinematics
 
 EnvironmentKind = Literal["free", "wall", "spring"]
 ENVIRONMENT_KINDS: tuple[EnvironmentKind, ...] = ("free", "wall", "spring")
@@ -49,6 +50,8 @@ WALL_GEOM, WALL_BODY, TIP_GEOM = "wall_box", "wall", "tip"
 #: Colours of the surface: a grey wall, a green spring pad (RGBA 0–1).
 WALL_RGBA = (0.55, 0.62, 0.7, 1.0)
 SPRING_RGBA = (0.3, 0.72, 0.42, 1.0)
+#: Where the inverse kinematics of :func:`joint_angles_at` starts: the elbow-bent branch [rad].
+ELBOW_BENT_GUESS_RAD = np.array([1.2, -1.0])
 
 
 @dataclass(frozen=True)
@@ -216,22 +219,10 @@ def measure_stiffness(model: mujoco.MjModel, environment: Environment) -> Stiffn
 
 
 def joint_angles_at(model: mujoco.MjModel, x_m: float, z_m: float) -> np.ndarray:
-    """Joint angles (elbow bent, q2 < 0) putting the ee site at world (x, z) [rad], by Newton's method
-    on MuJoCo's own kinematics."""
-    data = mujoco.MjData(model)
-    site = int(model.site("ee").id)
-    q = np.array([1.2, -1.0])
-    jacobian = np.zeros((3, model.nv))
-    for _ in range(50):
-        data.qpos[:] = q
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        error = np.array([x_m, z_m]) - data.site_xpos[site][[0, 2]]
-        if np.linalg.norm(error) < 1e-10:
-            return q
-        mujoco.mj_jacSite(model, data, jacobian, None, site)
-        q = q + np.linalg.lstsq(jacobian[[0, 2]], error, rcond=None)[0]
-    raise LabError(f"the tip cannot reach x = {x_m:.3f} m, z = {z_m:.3f} m")
+    """Joint angles (elbow bent, q2 < 0) putting the ee site at world (x, z) [rad]:
+    :func:`lab.kinematics.inverse_kinematics` from an elbow-bent guess; a LabError if the point
+    is out of reach."""
+    return inverse_kinematics(TaskSpace(model), np.array([x_m, 0.0, z_m]), ELBOW_BENT_GUESS_RAD)
 
 
 def _geom_id(model: mujoco.MjModel, name: str) -> int:

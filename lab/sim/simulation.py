@@ -90,6 +90,27 @@ class SimulationResult:
         return self.divergence is not None
 
 
+class _BlockNoise:
+    """Gaussian noise of one width, drawn _NOISE_BLOCK samples per numpy call: a call per
+    control period would cost more than the physics (and drop the GIL a thousand times a
+    second)."""
+
+    def __init__(self, seed: int, width: int) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._width = width
+        self._block = np.zeros((0, width))
+        self._index, self._std = 0, 0.0
+
+    def sample(self, std: float) -> np.ndarray:
+        """One sample of standard deviation ``std``, shape (width,)."""
+        if self._index >= len(self._block) or self._std != std:
+            self._block = self._rng.normal(0.0, std, (_NOISE_BLOCK, self._width))
+            self._index, self._std = 0, std
+        sample = self._block[self._index]
+        self._index += 1
+        return sample
+
+
 def _as_index(addresses: np.ndarray) -> slice | np.ndarray:
     """A slice where the addresses are contiguous (indexing by a slice is ~2× faster)."""
     first = int(addresses[0]) if len(addresses) else 0
@@ -199,9 +220,7 @@ class Simulation:
             self._resize_delay_line()
         if getattr(self, "_noise_seed", None) != config.seed:
             self._noise_seed = config.seed
-            self._rng = np.random.default_rng(config.seed)
-            self._noise_block = np.zeros((0, self.n_joints))
-            self._sensor_rng = np.random.default_rng(config.seed + 1)
+            self._new_noise(config.seed)
         # A force that is no longer configured must stop acting.
         self.data.xfrc_applied[:] = 0.0
         self._site_forces = tuple(d for d in config.disturbances if isinstance(d, SiteForce))
@@ -245,10 +264,7 @@ class Simulation:
         self.data.qpos[self._qpos_index] = self.initial_q_rad
         mujoco.mj_forward(self.model, self.data)
         self.controller.reset()
-        self._rng = np.random.default_rng(self._config.seed)
-        self._sensor_rng = np.random.default_rng(self._config.seed + 1)
-        self._noise_block = np.zeros((0, self.n_joints))
-        self._noise_index, self._noise_std = 0, 0.0
+        self._new_noise(self._config.seed)
         self._tau_applied = [float(value) for value in self.initial_tau_nm]
         self._measurements: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._measurements = collections.deque()
@@ -283,11 +299,9 @@ class Simulation:
         q_delayed, qd_delayed, sensors_measured = self._measurements.popleft()
         q_measured = q_delayed
         if config.noise_std_rad > 0:
-            q_measured = q_delayed + self._next_noise(config.noise_std_rad)
+            q_measured = q_delayed + self._q_noise.sample(config.noise_std_rad)
         if config.sensor_noise_std > 0 and self.n_sensors:
-            sensors_measured = sensors_measured + self._sensor_rng.normal(
-                0.0, config.sensor_noise_std, self.n_sensors
-            )
+            sensors_measured = sensors_measured + self._sensor_noise.sample(config.sensor_noise_std)
         q_ref = self.reference.position_rad(t)
         observation = Observation(
             t, q_measured, qd_delayed, q_ref, self.reference.velocity_rad_s(t), sensors_measured
@@ -324,15 +338,10 @@ class Simulation:
         """The true sensor readings now (MuJoCo computes them during the last step)."""
         return self.data.sensordata.copy() if self.n_sensors else self._no_sensors
 
-    def _next_noise(self, std_rad: float) -> np.ndarray:
-        """One sample of sensor noise [rad], shape (n,), drawn in blocks: a numpy call per control
-        period would cost more than the physics (and drop the GIL a thousand times a second)."""
-        if self._noise_index >= len(self._noise_block) or self._noise_std != std_rad:
-            self._noise_block = self._rng.normal(0.0, std_rad, (_NOISE_BLOCK, self.n_joints))
-            self._noise_index, self._noise_std = 0, std_rad
-        sample = self._noise_block[self._noise_index]
-        self._noise_index += 1
-        return sample
+    def _new_noise(self, seed: int) -> None:
+        """Fresh, reproducible noise streams for the angles and for the other sensors."""
+        self._q_noise = _BlockNoise(seed, self.n_joints)
+        self._sensor_noise = _BlockNoise(seed + 1, self.n_sensors)
 
     def _apply_disturbances(self, t_s: float) -> np.ndarray:
         """Apply this period's disturbances; return the joint torques they amount to [N·m]
