@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from viser_client import ViserClient, gui_update  # noqa: E402
 
-from lab.server.session import REPORT_IMAGE_LABEL  # noqa: E402
+from lab.server.panels.report_view import REPORT_IMAGE_LABEL  # noqa: E402
 
 KP_LABEL = "Kp"
 #: In the scene benchmark every client presses "New step" this often [s].

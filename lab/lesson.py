@@ -11,7 +11,7 @@ import functools
 import inspect
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
 import mujoco
@@ -20,7 +20,8 @@ from matplotlib.figure import Figure
 
 from lab.analysis.step_metrics import StepMetrics
 from lab.errors import LabError
-from lab.parameters import spec_named
+from lab.parameters import ParamSpec, spec_named
+from lab.pushes import JointPush, LessonPush
 from lab.sim.assets import load_model
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 
@@ -168,12 +169,15 @@ class TaskSpaceTarget:
         set: ``(simulation, x_d) -> None``: move the target (already clamped).
         low_m: Lower corner of the allowed box [m], world frame.
         high_m: Upper corner of the allowed box [m], world frame.
+        axes: The world axes (x, y, z) the gizmo moves along: all three for a 3D arm,
+            :data:`PLANE_XZ` for a planar one.
     """
 
     get: Callable[[Simulation], np.ndarray]
     set: Callable[[Simulation, np.ndarray], None]
     low_m: tuple[float, float, float]
     high_m: tuple[float, float, float]
+    axes: tuple[bool, bool, bool] = (True, True, True)
 
     def clamp(self, position_m: Sequence[float] | np.ndarray) -> np.ndarray:
         """``position_m`` clamped into the box; a non-finite or misshapen value is a LabError."""
@@ -181,6 +185,43 @@ class TaskSpaceTarget:
         if position.shape != (3,) or not np.all(np.isfinite(position)):
             raise LabError(f"a target position must be 3 finite numbers [m], got {position_m!r}")
         return np.clip(position, self.low_m, self.high_m)
+
+
+#: The axes of a planar arm that moves in the world's x–z plane.
+PLANE_XZ = (True, False, True)
+
+
+@dataclass(frozen=True)
+class SweepRange:
+    """A parameter offered for a sweep, with the range the sweep starts from.
+
+    Attributes:
+        parameter: The (numeric) parameter's name.
+        low: Default start value, in the parameter's unit (None = its lowest allowed value).
+        high: Default end value (None = its highest allowed value).
+        points: Default number of runs.
+    """
+
+    parameter: str
+    low: float | None = None
+    high: float | None = None
+    points: int = 6
+
+    def resolved(self, params_type: type) -> tuple[ParamSpec, float, float]:
+        """The parameter's spec and the start and end values, checked against its range."""
+        spec = spec_named(params_type, self.parameter)
+        if spec.kind != "float":
+            raise LabError(
+                f"only a numeric parameter can be swept; {self.parameter} is {spec.kind}"
+            )
+        low = spec.low if self.low is None else self.low
+        high = spec.high if self.high is None else self.high
+        if not spec.low <= low < high <= spec.high:
+            raise LabError(
+                f"the sweep of {self.parameter} from {low:g} to {high:g} must rise inside "
+                f"{spec.range_text}"
+            )
+        return spec, low, high
 
 
 @dataclass(frozen=True)
@@ -226,12 +267,17 @@ class LiveScope:
         sample: ``(simulation) -> values``, one float per series (called ~100×/s).
         left_label: Left axis title with unit.
         right_label: Right axis title with unit ("" = no right axis).
+        left_min_span: The left axis never shows less than this range, in its unit (a tiny
+            wiggle is drawn as tiny, not blown up to full height).
+        right_min_span: The same for the right axis.
     """
 
     series: tuple[ScopeSeries, ...]
     sample: Callable[[Simulation], tuple[float, ...]]
     left_label: str
     right_label: str = ""
+    left_min_span: float = 1.0
+    right_min_span: float = 1.0
 
 
 def _joint_scope_sample(simulation: Simulation) -> tuple[float, ...]:
@@ -273,18 +319,20 @@ class Lesson(Generic[P, M]):
         challenges: The lesson's challenges.
         draw_report: ``(figure, run) -> None``: draw the report onto a given figure.
         sweep_metrics: Metric fields a parameter sweep plots (name, label with unit).
-        sweep_parameters: Parameters offered for a sweep.
+        sweep_parameters: Parameters offered for a sweep: a name (swept over its whole range)
+            or a :class:`SweepRange` with the range a sweep starts from.
         new_step: ``(simulation, params) -> None``: the live "new step" button.
         camera_position: Initial camera position in the browser [m], world frame.
         camera_look_at: Initial camera target [m], world frame.
-        push_site: Site where a live push is drawn (and applied, with ``site_push``).
-        site_push: The browser's push is a Cartesian force [N] on ``push_site`` (a
-            :class:`~lab.sim.disturbances.SiteForce`, direction chosen by the student) instead
-            of a torque on the first joint.
+        push: What the browser's Push button does: a torque pulse on a joint
+            (:class:`~lab.pushes.JointPush`, the default) or a force at a site
+            (:class:`~lab.pushes.SitePush`, which also gives the tab a draggable hand).
         target: A draggable end-effector target (see :class:`TaskSpaceTarget`), or None.
         force_arrows: ``(simulation) -> arrows`` drawn live in the 3D view, or None.
         scope: What the live scope plots (default: the first joint, its reference, its torque).
-        divergence_hint: What to try when the loop goes unstable (shown to the student).
+        divergence_hint: What to try when the loop goes unstable (shown to the student): a
+            text, or ``(params) -> text`` for advice that depends on the settings (the
+            controller in use).
         experiments: One-button experiments shown in their own tab (see :class:`Experiment`).
         headless_defaults: Parameter values ``robot-lab run`` uses unless ``--set`` overrides
             them: measurements too slow for every slider change but wanted when grading.
@@ -303,16 +351,15 @@ class Lesson(Generic[P, M]):
     challenges: tuple[Challenge[P, M], ...]
     draw_report: Callable[[Figure, LessonRun[P, M]], None]
     sweep_metrics: tuple[tuple[str, str], ...] = ()
-    sweep_parameters: tuple[str, ...] = ()
+    sweep_parameters: tuple[str | SweepRange, ...] = ()
     new_step: Callable[[Simulation, P], None] | None = None
     camera_position: tuple[float, float, float] = (1.2, -2.0, 1.4)
     camera_look_at: tuple[float, float, float] = (0.0, 0.0, 0.8)
-    push_site: str = "tip"
-    site_push: bool = False
+    push: LessonPush = field(default_factory=JointPush)
     target: TaskSpaceTarget | None = None
     force_arrows: Callable[[Simulation], Sequence[ForceArrow]] | None = None
     scope: LiveScope = JOINT_SCOPE
-    divergence_hint: str = "Try gentler gains."
+    divergence_hint: str | Callable[[Any], str] = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()
 
@@ -321,6 +368,50 @@ class Lesson(Generic[P, M]):
 
     def load_model(self) -> mujoco.MjModel:
         return load_model(self.model_file)
+
+    def sweep_ranges(self) -> tuple[SweepRange, ...]:
+        """Every parameter offered for a sweep, with its starting range."""
+        return tuple(
+            entry if isinstance(entry, SweepRange) else SweepRange(entry)
+            for entry in self.sweep_parameters
+        )
+
+    def hint_after_divergence(self, params: Any) -> str:
+        """What to try after the loop with ``params`` went unstable."""
+        hint = self.divergence_hint
+        return hint if isinstance(hint, str) else hint(params)
+
+
+def first_steps(narrative: str, count: int = 2) -> tuple[str, ...]:
+    """The first ``count`` numbered steps of a narrative's "What to try" section (markdown).
+
+    A step runs from its ``1.`` to the next numbered line, a heading or a blank line; its
+    continuation lines are joined. Empty if the narrative has no such section.
+    """
+    lines = narrative.splitlines()
+    start = next(
+        (
+            k
+            for k, line in enumerate(lines)
+            if line.strip().lstrip("#").strip().startswith("What to try")
+        ),
+        None,
+    )
+    if start is None:
+        return ()
+    steps: list[str] = []
+    for line in lines[start + 1 :]:
+        text = line.strip()
+        if text.startswith("#") or (not text and steps):
+            break
+        head, _, rest = text.partition(". ")
+        if head.isdigit():
+            if len(steps) == count:
+                break
+            steps.append(rest)
+        elif steps and text:
+            steps[-1] += " " + text
+    return tuple(steps)
 
 
 #: Where a measurement's own progress starts on the bar of a run (see :func:`run_lesson`).
@@ -398,14 +489,20 @@ def sweep(
     values: Sequence[float],
     duration_s: float | None = None,
     progress: ProgressCallback | None = None,
+    model: mujoco.MjModel | None = None,
 ) -> Sweep[P, M]:
-    """Run the lesson once per value of ``parameter`` (validated against its range)."""
+    """Run the lesson once per value of ``parameter`` (validated against its range).
+
+    Args:
+        progress: Called with the fraction of runs done (0–1) after each run.
+        model: The lesson's compiled model, if the caller has it (else it is loaded).
+    """
     spec = spec_named(lesson.params_type, parameter)
     if spec.kind != "float":
         raise LabError(f"only a numeric parameter can be swept; {parameter} is {spec.kind}")
     if len(values) < 2:
         raise LabError(f"a sweep needs at least 2 values of {parameter}, got {len(values)}")
-    model = lesson.load_model()
+    model = model if model is not None else lesson.load_model()
     runs = []
     for k, value in enumerate(values):
         if not spec.low <= value <= spec.high:

@@ -100,6 +100,7 @@ from lab.controllers.impedance import ImpedanceController
 from lab.errors import LabError
 from lab.kinematics import TaskSpace
 from lab.lesson import (
+    PLANE_XZ,
     Experiment,
     ExperimentResult,
     ForceArrow,
@@ -109,6 +110,7 @@ from lab.lesson import (
     TaskSpaceTarget,
     step_metric_fields,
 )
+from lab.pushes import PLANE_XZ_DIRECTIONS, SitePush
 from lab.sim.disturbances import Disturbance, SiteForce
 from lab.sim.environment import (
     apply_environment,
@@ -241,7 +243,22 @@ def _set_target(simulation: Simulation, x_d_m: np.ndarray) -> None:
     _scenario_controller(simulation).manual_target(x_d_m)
 
 
-TARGET = TaskSpaceTarget(_get_target, _set_target, TARGET_LOW_M, TARGET_HIGH_M)
+TARGET = TaskSpaceTarget(_get_target, _set_target, TARGET_LOW_M, TARGET_HIGH_M, axes=PLANE_XZ)
+
+
+def divergence_hint(params: Params) -> str:
+    """What to try when the loop with ``params`` went unstable: advice for the controller in use."""
+    if params.controller == "admittance":
+        return (
+            "Admittance on a stiff wall: raise M_d, lower the inner K_p or the wall stiffness — "
+            "the contact mode rings at about √(K_wall / M_d)."
+        )
+    if params.inertia_shaping:
+        return (
+            "Inertia-shaped impedance on a stiff wall: raise M_d or lower the wall stiffness — "
+            "the F/T feedback rings at about √(K_wall / M_d)."
+        )
+    return "Impedance: lower K_d or raise B_d, or soften the wall."
 
 
 def commanded_force_world_n(controller: sc.TaskController) -> np.ndarray:
@@ -550,15 +567,11 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     # From −y and a little in front of the wall: the arm's plane and the face the tip touches.
     camera_position=(0.3, -2.1, 1.05),
     camera_look_at=(0.45, 0.0, 0.85),
-    push_site="ee",
-    site_push=True,
+    push=SitePush(site="ee", directions=PLANE_XZ_DIRECTIONS),
     target=TARGET,
     force_arrows=force_arrows,
     scope=SCOPE,
-    divergence_hint=(
-        "Admittance (or inertia shaping) on a stiff wall: raise M_d, lower the inner K_p or the "
-        "wall stiffness — the contact mode rings at about √(K_wall / M_d)."
-    ),
+    divergence_hint=divergence_hint,
     experiments=EXPERIMENTS,
     headless_defaults=(("compare_on_sim", True),),
 )

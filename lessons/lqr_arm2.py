@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from lab.analysis.step_metrics import step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun
 from lab.parameters import slider
+from lab.pushes import JointPush
 from lab.sim.disturbances import Push
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
@@ -429,5 +430,5 @@ LESSON: Lesson[ArmParams, ArmMetrics] = Lesson(
     new_step=toggle_arm_step,
     camera_position=(0.35, -2.0, 1.0),
     camera_look_at=(0.35, 0.0, 0.85),
-    push_site="ee",
+    push=JointPush(joint=0, arrow_site="ee"),
 )

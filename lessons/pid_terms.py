@@ -59,7 +59,7 @@ from matplotlib.figure import Figure
 from lab.analysis.step_metrics import step_metrics
 from lab.controllers.gravity import GravityCompensatedPid, GravityModel
 from lab.controllers.pid import Pid, PidGains, PidOptions
-from lab.lesson import Challenge, Lesson, LessonRun, step_metric_fields
+from lab.lesson import Challenge, Lesson, LessonRun, SweepRange, step_metric_fields
 from lab.parameters import slider, toggle
 from lab.plots.step_response import draw_step_response
 from lab.sim.disturbances import Disturbance, PayloadChange, Push, TorqueStep
@@ -452,7 +452,7 @@ LESSON: Lesson[Params, Metrics] = Lesson(
         ("settling_time_s", "settling time [s]"),
         ("steady_state_error_rad", "steady-state error [rad]"),
     ),
-    sweep_parameters=("kp", "ki", "kd"),
+    sweep_parameters=(SweepRange("kp", 5.0, 80.0), "ki", "kd"),
     new_step=toggle_step,
     divergence_hint="Try a lower Kp or Ki, or more Kd: (b + Kd)(Kp + m g l cos q0) > I·Ki keeps it stable.",
     camera_position=(0.55, -1.75, 1.2),

@@ -23,6 +23,7 @@ from lab.lesson import (
     TaskSpaceTarget,
 )
 from lab.parameters import slider
+from lab.pushes import SitePush
 from lab.sim import Simulation, SimulationConfig, StepReference
 
 Q0 = np.array([0.6, 0.9])
@@ -128,9 +129,10 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     measure=measure,
     challenges=(),
     draw_report=draw,
-    push_site="ee",
-    site_push=True,
-    target=TaskSpaceTarget(get_target, set_target, (0.2, 0.0, 0.4), (0.8, 0.0, 1.1)),
+    push=SitePush(site="ee"),
+    target=TaskSpaceTarget(
+        get_target, set_target, (0.2, 0.0, 0.4), (0.8, 0.0, 1.1), axes=(True, False, True)
+    ),
     force_arrows=arrows,
     scope=SCOPE,
     camera_position=(0.4, -2.2, 1.0),

@@ -114,7 +114,7 @@ def test_moving_the_kp_slider_redraws_the_report_plot(page, server: LabServer) -
     )
 
     def final_report_shown() -> bool:
-        last = session._last_report
+        last = session.tab.report.last
         return (
             last is not None
             and last.run.params.kp == pytest.approx(30.0)

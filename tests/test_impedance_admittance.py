@@ -17,6 +17,7 @@ import pytest
 
 from lab.lesson import STEP_METRIC_KEYS, LessonRun, run_lesson
 from lab.plots import new_figure, save_figure
+from lab.pushes import SitePush
 from lab.sim.assets import load_model
 from lab.sim.environment import joint_angles_at
 from lab.sim.trace import Trace
@@ -423,7 +424,7 @@ def test_live_changes_and_the_browser_hooks_act_on_the_running_simulation() -> N
     arrows = LESSON.force_arrows(simulation)
     assert {a.name for a in arrows} == {"commanded", "measured"}
     assert all(np.all(np.isfinite(a.force_n)) and a.origin_m.shape == (3,) for a in arrows)
-    assert LESSON.site_push and LESSON.push_site == "ee"
+    assert isinstance(LESSON.push, SitePush) and LESSON.push.site == "ee"
 
 
 # -- the measurement helpers on signals whose answer is known -------------------------------------

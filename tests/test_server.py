@@ -15,8 +15,9 @@ from helpers import wait_until
 from lab.controllers.base import Command
 from lab.errors import LabError
 from lab.server.app import LabServer, is_loopback
+from lab.server.panels.report_view import REPORT_IMAGE_LABEL
 from lab.server.protocol_client import ProtocolClient
-from lab.server.session import REPORT_IMAGE_LABEL, LessonSession
+from lab.server.session import LessonSession
 from lessons import LESSONS
 
 
@@ -152,8 +153,8 @@ def test_a_slider_change_sends_a_new_report_image(two_tabs) -> None:
         start=start,
     )
     wait_until(lambda: first_session.stats.reports > reports_before, what="the report counter")
-    assert first_session._last_report is not None
-    assert first_session._last_report.run.params.kd == 3.0
+    assert first_session.tab.report.last is not None
+    assert first_session.tab.report.last.run.params.kd == 3.0
 
 
 def test_a_diverging_live_loop_is_reset_and_only_that_user_is_told(two_tabs) -> None:
@@ -195,7 +196,7 @@ def test_the_share_tunnel_cannot_be_requested_by_a_client(two_tabs, server: LabS
 
 def test_the_data_download_sends_the_last_runs_csv(two_tabs) -> None:
     first, first_session, _, _ = two_tabs
-    wait_until(lambda: first_session._last_report is not None, what="a report")
+    wait_until(lambda: first_session.tab.report.last is not None, what="a report")
     buttons = first.wait_for(
         lambda m: m.get("type") == "GuiButtonGroupMessage" and "Data (CSV)" in m["props"]["options"]
     )
@@ -217,7 +218,7 @@ def test_unstable_gains_from_the_browser_reset_the_arm_and_explain_why(two_tabs)
 def test_a_sweep_from_the_browser_shows_progress_and_a_figure(two_tabs) -> None:
     first, first_session, _, _ = two_tabs
     first.send_gui_value(first.gui_uuid("points"), 3)
-    wait_until(lambda: first_session.sweep_points.value == 3, what="the sweep to have 3 points")
+    wait_until(lambda: first_session.tab.sweep.points.value == 3, what="the sweep to have 3 points")
     start = len(first.received)
     first.send_gui_value(first.gui_uuid("Run sweep"), True)
     progress = first.wait_for(lambda m: m.get("type") == "GuiProgressBarMessage")
@@ -326,10 +327,10 @@ def test_an_experiment_runs_from_its_button_with_a_progress_bar(render_processes
             start = len(tab.received)
             tab.send_gui_value(tab.gui_uuid("Run: Double Kp"), True)
             wait_until(
-                lambda: "double" in session.experiment_results, 30, "the experiment's result"
+                lambda: "double" in session.tab.experiments.results, 30, "the experiment's result"
             )
-            assert session.experiment_results["double"] == {"twice_kp": 40.0}
-            bar = session.experiment_widgets["double"]["progress"]
+            assert session.tab.experiments.results["double"] == {"twice_kp": 40.0}
+            bar = session.tab.experiments.widgets["double"].progress
 
             def bar_updates() -> list[float]:
                 return [
@@ -345,7 +346,7 @@ def test_an_experiment_runs_from_its_button_with_a_progress_bar(render_processes
             updates = bar_updates()
             assert updates and updates[-1] == 100.0, f"the progress bar should end full: {updates}"
             assert updates == sorted(updates), f"progress must only grow: {updates}"
-            assert "**40**" in session.experiment_widgets["double"]["result"].content
+            assert "**40**" in session.tab.experiments.widgets["double"].result.content
     finally:
         lab_server.stop()
 
@@ -362,11 +363,13 @@ def test_each_lessons_first_experiment_runs_from_its_button_in_the_render_proces
             wait_until(lambda: len(lab_server.sessions) == 1, what="the session")
             (session,) = lab_server.sessions.values()
             tab.send_gui_value(tab.gui_uuid(f"Run: {experiment.title}"), True)
-            wait_until(lambda: experiment.name in session.experiment_results, 90, "the experiment")
-            widgets = session.experiment_widgets[experiment.name]
-            assert session.experiment_results[experiment.name], "a summary came back"
-            assert widgets["image"].visible, "its figure is shown"
-            assert "Could not run" not in widgets["result"].content
+            wait_until(
+                lambda: experiment.name in session.tab.experiments.results, 90, "the experiment"
+            )
+            widgets = session.tab.experiments.widgets[experiment.name]
+            assert session.tab.experiments.results[experiment.name], "a summary came back"
+            assert widgets.image.visible, "its figure is shown"
+            assert "Could not run" not in widgets.result.content
             wait_until(lambda: session.stats.frames > 5, what="the live arm kept running")
     finally:
         lab_server.stop()

@@ -3,6 +3,7 @@ push button and the force arrows — driven over viser's protocol, checked on th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Iterator
@@ -13,6 +14,7 @@ import task_space_probe
 from helpers import wait_until
 
 from lab.errors import LabError
+from lab.pushes import SitePush
 from lab.server.app import LabServer
 from lab.server.protocol_client import ProtocolClient
 from lab.server.session import LessonSession
@@ -22,7 +24,6 @@ from lab.server.task_space import (
     HAND_STIFFNESS_N_M,
     arrow_vector_m,
     hand_force_n,
-    site_push,
 )
 from lab.sim import SiteForce
 
@@ -99,8 +100,8 @@ def test_dragging_the_hand_pushes_the_tip_with_a_spring_force_that_stops_on_rele
     def hand_forces() -> list[SiteForce]:
         return [
             d
-            for d in simulation.config.disturbances
-            if isinstance(d, SiteForce) and d.source == "hand"
+            for d in simulation.live_disturbances
+            if isinstance(d, SiteForce) and d.duration_s == math.inf
         ]
 
     wait_until(lambda: len(hand_forces()) == 1, what="the hand's force")
@@ -130,39 +131,53 @@ def test_the_push_button_applies_a_site_force_along_the_chosen_direction(tab) ->
     direction = client.gui_uuid("push direction")
     client.send_gui_value(force, 1e6)  # clamped to the slider's range
     client.send_gui_value(direction, "−z (down)")
-    wait_until(lambda: session._site_push_direction == "−z (down)", what="the direction")
+    wait_until(lambda: session.tab.push.params.direction == "−z (down)", what="the direction")
     client.send_gui_value(direction, "sideways")  # refused: the direction stays
-    wait_until(lambda: session._site_push_force_n == 100.0, what="the force to be clamped")
+    wait_until(lambda: session.tab.push.params.force_n == 100.0, what="the force to be clamped")
     client.click_button(client.gui_uuid("Run"), "Push")
 
     def pushes() -> list[SiteForce]:
         return [
             d
-            for d in session.simulation.config.disturbances
-            if isinstance(d, SiteForce) and d.source == "push"
+            for d in session.simulation.live_disturbances
+            if isinstance(d, SiteForce) and d.duration_s < math.inf
         ]
 
     wait_until(lambda: len(pushes()) >= 1, what="the push")
     np.testing.assert_allclose(pushes()[-1].force_n, (0.0, 0.0, -100.0))
+    assert session.tab.push.params.direction == "−z (down)", "the refused direction changed nothing"
+
+
+def test_pushes_in_a_burst_replace_each_other_instead_of_adding_up(tab) -> None:
+    client, session = tab
+    for _ in range(10):
+        session.command("Push")
+    frames = session.stats.frames
+    wait_until(lambda: session.stats.frames > frames + 3, what="frames after the pushes")
+    acting = [d for d in session.simulation.live_disturbances if isinstance(d, SiteForce)]
+    assert len(acting) == 1, f"one push acts at a time, got {len(acting)}"
 
 
 def test_a_lesson_that_rebuilds_its_config_keeps_the_tabs_live_push(tab) -> None:
     client, session = tab
-    session._commands.put("Push")
+    session.command("Push")
     wait_until(
-        lambda: any(isinstance(d, SiteForce) for d in session.simulation.config.disturbances),
+        lambda: any(isinstance(d, SiteForce) for d in session.simulation.live_disturbances),
         what="the push",
     )
     client.send_gui_value(client.gui_uuid("Kp"), 80.0)  # the probe's apply_params drops all
     wait_until(lambda: session.params.kp == 80.0, what="Kp")
     frames = session.stats.frames
     wait_until(lambda: session.stats.frames > frames + 3, what="frames after the change")
-    assert any(isinstance(d, SiteForce) for d in session.simulation.config.disturbances)
+    assert any(isinstance(d, SiteForce) for d in session.simulation.live_disturbances)
+    assert not any(isinstance(d, SiteForce) for d in session.simulation.config.disturbances), (
+        "the lesson's own disturbances never see the browser's push"
+    )
 
 
 def test_the_force_arrows_are_drawn_with_their_size_in_newtons(tab) -> None:
     client, session = tab
-    session._commands.put("Push")
+    session.command("Push")
     message = client.wait_for(
         lambda m: (
             m.get("type") == "LabelMessage"
@@ -181,19 +196,21 @@ def test_arrows_are_scaled_per_newton_and_capped() -> None:
 
 
 def test_an_unknown_push_direction_is_a_clear_error() -> None:
+    push = SitePush(site="ee")
+    params = dataclasses.replace(push.params_type(), direction="up")
     with pytest.raises(LabError, match="unknown push direction 'up'"):
-        site_push("ee", 0.0, 10.0, "up", 1.0)
+        push.disturbance(params, 0.0)
 
 
 def test_a_lesson_declares_what_its_live_scope_plots(tab) -> None:
     client, session = tab
     message = client.wait_for(lambda m: "series" in (m.get("props") or {}))
     labels = [series["label"] for series in message["props"]["series"]]
-    assert labels == ["t [s]", "x [m]", "z [m]", "|F| [N]"]
+    assert labels == ["t − now [s]", "x [m]", "z [m]", "|F| [N]"]
     axes = [axis.get("label") for axis in message["props"]["axes"]]
-    assert axes == ["time [s]", "tip position [m]", "force [N]"]
-    wait_until(lambda: len(session._scope) > 10, what="scope samples")
-    sample = session._scope[-1]
+    assert axes == ["time before now [s]", "tip position [m]", "force [N]"]
+    wait_until(lambda: len(session.tab.scope.samples) > 10, what="scope samples")
+    sample = session.tab.scope.samples[-1]
     assert len(sample) == 4 and 0.0 < sample[1] < 1.0, f"t, x, z, |F|: {sample}"
 
 

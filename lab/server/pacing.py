@@ -70,6 +70,29 @@ class RealTimePacer:
         return self._origin_wall_s + k * self.frame_period_s
 
 
+@dataclass
+class RealTimeMeter:
+    """The real-time factor of a live loop (simulated ÷ wall time), smoothed over about a second.
+
+    Attributes:
+        factor: The newest estimate (NaN before the second frame).
+    """
+
+    factor: float = math.nan
+    _last_wall_s: float = math.nan
+
+    def frame(self, simulated_s: float, now_s: float) -> None:
+        """A frame advanced the simulation by ``simulated_s`` [s]; ``now_s`` is its wall time."""
+        wall_s = now_s - self._last_wall_s
+        self._last_wall_s = now_s
+        if not 0.0 < wall_s < 1.0:  # the first frame, or a stall: no rate to read
+            return
+        factor = simulated_s / wall_s
+        self.factor = (
+            factor if math.isnan(self.factor) else self.factor + wall_s * (factor - self.factor)
+        )
+
+
 class LatestValue(Generic[T]):
     """A one-slot mailbox: ``put`` overwrites, ``take`` waits for a value and empties the slot.
 

@@ -31,7 +31,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from lab.errors import LabError
-from lab.lesson import Lesson, LessonRun, run_lesson
+from lab.lesson import Lesson, LessonRun, run_lesson, sweep
+from lab.parameters import spec_named
 from lab.plots.render import figure_to_png, figure_to_rgb, new_figure
 from lab.plots.sweep import draw_sweep
 from lab.server.pacing import LatestValue
@@ -74,26 +75,30 @@ def render_report_png(lesson: Lesson[Any, Any], run: LessonRun[Any, Any]) -> byt
     return figure_to_png(figure)
 
 
-def measure_for_sweep(lesson: Lesson[Any, Any], params: Any) -> tuple[dict[str, float], bool]:
-    """One run of a sweep: (the metrics, diverged)."""
-    import dataclasses
-
-    run = run_lesson(lesson, params, model=_model(lesson.model_file))
-    return {
-        field.name: getattr(run.metrics, field.name) for field in dataclasses.fields(run.metrics)
-    }, run.diverged
-
-
 def render_sweep(
-    parameter_label: str,
+    lesson: Lesson[Any, Any],
+    params: Any,
+    parameter: str,
     values: Sequence[float],
-    metrics: Sequence[tuple[str, Sequence[float]]],
-    current_value: float,
-) -> np.ndarray:
-    """The sweep figure as an RGB image."""
+    progress_queue: Any,
+) -> tuple[np.ndarray, int]:
+    """Run :func:`lab.lesson.sweep` and draw it: (RGB image, how many runs diverged).
+
+    Progress fractions are put on ``progress_queue`` (a manager queue: it crosses processes).
+    """
+    result = sweep(
+        lesson,
+        params,
+        parameter,
+        values,
+        progress=progress_queue.put,
+        model=_model(lesson.model_file),
+    )
+    series = [(label, result.metric(key)) for key, label in lesson.sweep_metrics]
     figure = new_figure()
-    draw_sweep(figure, parameter_label, values, metrics, current_value)
-    return figure_to_rgb(figure)
+    label = spec_named(lesson.params_type, parameter).display_label
+    draw_sweep(figure, label, result.values, series, float(getattr(params, parameter)))
+    return figure_to_rgb(figure), sum(run.diverged for run in result.runs)
 
 
 def run_experiment(

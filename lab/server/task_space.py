@@ -10,7 +10,6 @@ simulation unchecked: positions are validated and clamped to the lesson's box, f
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import threading
@@ -23,6 +22,7 @@ import viser
 
 from lab.errors import LabError
 from lab.lesson import Lesson
+from lab.pushes import SitePush
 from lab.sim.disturbances import SiteForce
 from lab.sim.simulation import Simulation
 
@@ -35,32 +35,9 @@ HAND_FORCE_LIMIT_N = 80.0
 #: Arrow length per newton [m/N], and the longest arrow drawn [m].
 ARROW_M_PER_N = 0.01
 ARROW_MAX_LENGTH_M = 0.6
-#: The push buttons' directions (world frame; the arm moves in the x–z plane).
-PUSH_DIRECTIONS: dict[str, tuple[float, float, float]] = {
-    "+x (away)": (1.0, 0.0, 0.0),
-    "−x (back)": (-1.0, 0.0, 0.0),
-    "+z (up)": (0.0, 0.0, 1.0),
-    "−z (down)": (0.0, 0.0, -1.0),
-}
 #: The resting hand follows the tip only after this long without an event from the browser [s]:
 #: the server must not move the gizmo under a drag whose first messages are still queued.
 HAND_FOLLOW_DELAY_S = 0.5
-#: The ``source`` of the hand's site force.
-HAND_SOURCE = "hand"
-
-
-def site_push(
-    site: str, time_s: float, force_n: float, direction: str, duration_s: float
-) -> SiteForce:
-    """The push button's force: ``force_n`` [N] along a named direction for ``duration_s``."""
-    try:
-        unit = PUSH_DIRECTIONS[direction]
-    except KeyError:
-        raise LabError(
-            f"unknown push direction {direction!r}; valid: {', '.join(PUSH_DIRECTIONS)}"
-        ) from None
-    force = tuple(force_n * component for component in unit)
-    return SiteForce(time_s, (force[0], force[1], force[2]), duration_s, site)
 
 
 def hand_force_n(hand_m: np.ndarray, tip_m: np.ndarray) -> np.ndarray:
@@ -86,7 +63,8 @@ class TaskSpaceControls:
 
     Args:
         client: The tab.
-        lesson: Its lesson (``target``, ``site_push``, ``push_site``, ``force_arrows``).
+        lesson: Its lesson (``target``, ``push``, ``force_arrows``): the gizmos move along the
+            axes the target and the push declare.
         simulation: The tab's simulation (read here for the initial gizmo poses only).
     """
 
@@ -102,8 +80,16 @@ class TaskSpaceControls:
         self._hand_force_n = np.zeros(3)
         self._hand_event_s = -math.inf
         self._hand_placed_m: np.ndarray | None = None
+        self._target_event_s = -math.inf
+        self._target_placed_m: np.ndarray | None = None
         self._arrows_shown: set[str] = set()
-        self._site = site_id(simulation.model, lesson.push_site)
+        self._hand_push: SitePush | None = (
+            lesson.push if isinstance(lesson.push, SitePush) else None
+        )
+        self._site = (
+            None if self._hand_push is None else site_id(simulation.model, self._hand_push.site)
+        )
+        self._hand_disturbance: SiteForce | None = None
         self.target_gizmo: viser.TransformControlsHandle | None = None
         self.hand_gizmo: viser.TransformControlsHandle | None = None
         target = lesson.target
@@ -113,7 +99,7 @@ class TaskSpaceControls:
                 "/target_xd",
                 scale=0.18,
                 disable_rotations=True,
-                active_axes=(True, False, True),
+                active_axes=target.axes,
                 translation_limits=((low[0], high[0]), (low[1], high[1]), (low[2], high[2])),
                 position=tuple(target.clamp(target.get(simulation))),
             )
@@ -129,13 +115,13 @@ class TaskSpaceControls:
             def _(event: Any) -> None:
                 self.receive_target(event.target.position)
 
-        if lesson.site_push and self._site is not None:
+        if self._hand_push is not None and self._site is not None:
             tip = simulation.data.site_xpos[self._site].copy()
             self.hand_gizmo = client.scene.add_transform_controls(
                 "/hand",
                 scale=0.12,
                 disable_rotations=True,
-                active_axes=(True, False, True),
+                active_axes=self._hand_push.axes,
                 position=tuple(tip),
                 opacity=0.8,
             )
@@ -169,6 +155,9 @@ class TaskSpaceControls:
             LOGGER.warning("refused target position %r: %s", raw, error)
             return None
         with self._lock:
+            self._target_event_s = time.monotonic()
+            if self._target_placed_m is not None and np.allclose(position, self._target_placed_m):
+                return None  # where the server put the gizmo, not where the user dragged it
             self._target_request = position
         return position
 
@@ -204,7 +193,7 @@ class TaskSpaceControls:
             hand, dragging = self._hand_request, self._hand_dragging
         if target is not None and self._lesson.target is not None:
             self._lesson.target.set(simulation, target)
-        if self._site is None or not self._lesson.site_push:
+        if self._site is None or self._hand_push is None:
             return
         force = np.zeros(3)
         if dragging and hand is not None:
@@ -212,17 +201,17 @@ class TaskSpaceControls:
         if np.array_equal(force, self._hand_force_n):
             return
         self._hand_force_n = force
-        kept = tuple(d for d in simulation.config.disturbances if not _is_hand(d))
+        kept = tuple(d for d in simulation.live_disturbances if d is not self._hand_disturbance)
+        self._hand_disturbance = None
         if np.any(force):
-            hand_force = SiteForce(
+            self._hand_disturbance = SiteForce(
                 simulation.time_s,
                 (float(force[0]), float(force[1]), float(force[2])),
                 math.inf,
-                self._lesson.push_site,
-                HAND_SOURCE,
+                self._hand_push.site,
             )
-            kept = (*kept, hand_force)
-        simulation.config = dataclasses.replace(simulation.config, disturbances=kept)
+            kept = (*kept, self._hand_disturbance)
+        simulation.live_disturbances = kept
 
     @property
     def hand_force_n(self) -> np.ndarray:
@@ -255,6 +244,7 @@ class TaskSpaceControls:
             client.scene.remove_by_name(name)
             client.scene.remove_by_name(f"{name}_label")
         self._arrows_shown = drawn
+        self._place_target_gizmo(simulation)
         if self.hand_gizmo is not None and self._site is not None:
             with self._lock:
                 idle = (
@@ -266,18 +256,30 @@ class TaskSpaceControls:
             if idle:
                 self.hand_gizmo.position = tuple(self._hand_placed_m)  # type: ignore[arg-type]
 
+    def _place_target_gizmo(self, simulation: Simulation) -> None:
+        """Keep the x_d gizmo on the lesson's current target (a slider or the scenario may move
+        it) while the user is not dragging it."""
+        target = self._lesson.target
+        if target is None or self.target_gizmo is None:
+            return
+        x_d = target.clamp(target.get(simulation))
+        with self._lock:
+            idle = time.monotonic() - self._target_event_s > HAND_FOLLOW_DELAY_S
+            moved = self._target_placed_m is None or not np.allclose(x_d, self._target_placed_m)
+            if not (idle and moved and self._target_request is None):
+                return
+            self._target_placed_m = x_d
+        self.target_gizmo.position = tuple(x_d)  # type: ignore[assignment]
+
     def after_reset(self, simulation: Simulation) -> None:
         """The simulation was rebuilt: drop the hand force, put the target gizmo on x_d."""
         with self._lock:
             self._hand_request, self._target_request = None, None
         self._hand_force_n = np.zeros(3)
-        target = self._lesson.target
-        if target is not None and self.target_gizmo is not None:
-            self.target_gizmo.position = tuple(target.clamp(target.get(simulation)))
-
-
-def _is_hand(disturbance: object) -> bool:
-    return isinstance(disturbance, SiteForce) and disturbance.source == HAND_SOURCE
+        self._hand_disturbance = None
+        with self._lock:
+            self._target_placed_m, self._target_event_s = None, -math.inf
+        self._place_target_gizmo(simulation)
 
 
 def site_id(model: mujoco.MjModel, name: str) -> int | None:

@@ -1,16 +1,21 @@
 """Lesson parameters → browser controls, with every incoming value checked on the server.
 
 viser does not enforce a slider's min/max: a browser (or a script speaking viser's protocol)
-can send NaN, ±inf, 1e9 or the wrong type, and the browser itself sends out-of-range values
-while a user types into the number box. Every value therefore goes through
-:func:`lab.parameters.coerce_value`: numbers are clamped into range (and the clamped value is
-written back to the widget, so the user sees what is used); anything unusable is refused and the
-widget is put back to the last good value.
+can send NaN, ±inf, 1e9 or the wrong type, and the browser itself sends every keystroke's partial
+value while a user types into the number box. Every value therefore goes through
+:func:`lab.parameters.coerce_value`: numbers are clamped into range, anything unusable is refused
+and the widget is put back to the last good value.
+
+A clamped value is used at once but written back to the widget only once the user has stopped
+typing (:data:`TYPING_PAUSE_S` without a new value for it): writing "50" into the box after the
+"1" of "1500" would turn the 1500 the user meant into 3000. The widget's label then says the
+value was kept within its range, for a few seconds.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -21,6 +26,13 @@ from lab.parameters import ParamSpec, coerce_value
 LOGGER = logging.getLogger("lab.server")
 
 ParamChange = Callable[[str, Any], None]
+
+#: A clamped value is written back after this long without a new value for its widget [s].
+TYPING_PAUSE_S = 1.0
+#: How long a widget's label says its value was kept within range [s].
+NOTE_S = 5.0
+#: A refused value is logged with at most this many characters of it.
+LOG_VALUE_CHARS = 80
 
 
 class ParamControls:
@@ -43,6 +55,8 @@ class ParamControls:
         self._specs = {spec.name: spec for spec in specs}
         self._values = dict(values)
         self._on_change = on_change
+        self._lock = threading.RLock()  # setting a handle's value may re-enter receive()
+        self._timers: dict[str, threading.Timer] = {}
         self.handles: dict[str, Any] = {}
         for spec in specs:
             handle = self._add_widget(gui, spec, values[spec.name])
@@ -73,26 +87,63 @@ class ParamControls:
         return callback
 
     def receive(self, name: str, raw: object) -> Any | None:
-        """Validate a value that arrived for ``name``; returns the value used, or None if refused."""
+        """Validate a value that arrived for ``name``; returns the value used, or None if refused.
+
+        Thread-safe: viser runs callbacks on a pool, concurrently and out of order; each reads
+        the handle's newest value, so the last one to run applies what arrived last.
+        """
         spec = self._specs.get(name)
         if spec is None:
             return None
         safe = coerce_value(spec, raw)
         handle = self.handles[name]
         if safe is None:
-            LOGGER.warning("refused %r for %s (valid: %s)", raw, name, spec.range_text)
-            handle.value = self._values[name]
+            LOGGER.warning(
+                "refused %s for %s (valid: %s)",
+                repr(raw)[:LOG_VALUE_CHARS],
+                name,
+                spec.range_text,
+            )
+            with self._lock:
+                handle.value = self._values[name]
             return None
-        if safe != raw:
-            handle.value = safe  # show the clamped value; re-enters receive() once, harmlessly
-        if safe != self._values[name]:
+        with self._lock:
+            self._schedule_correction(name, safe if safe != raw else None)
+            changed = safe != self._values[name]
             self._values[name] = safe
+        if changed:
             self._on_change(name, safe)
         return safe
 
-    def set_values(self, values: dict[str, Any]) -> None:
-        """Show new values (e.g. after a reset to defaults) without reporting them as changes."""
-        self._values.update(values)
-        for name, value in values.items():
-            if name in self.handles:
-                self.handles[name].value = value
+    def _schedule_correction(self, name: str, clamped: Any | None) -> None:
+        """Write ``clamped`` back once the user pauses (None: nothing to correct)."""
+        previous = self._timers.pop(name, None)
+        if previous is not None:
+            previous.cancel()
+        if clamped is None:
+            return
+        timer = threading.Timer(TYPING_PAUSE_S, self._correct, args=(name, clamped))
+        timer.daemon = True
+        self._timers[name] = timer
+        timer.start()
+
+    def _correct(self, name: str, clamped: Any) -> None:
+        with self._lock:
+            if self._timers.get(name) is None or self._values[name] != clamped:
+                return
+            del self._timers[name]
+        spec = self._specs[name]
+        handle = self.handles[name]
+        handle.value = clamped
+        label = spec.display_label if spec.kind == "float" else spec.label
+        handle.label = f"{label} · kept within {spec.range_text}"
+        restore = threading.Timer(NOTE_S, lambda: setattr(handle, "label", label))
+        restore.daemon = True
+        restore.start()
+
+    def close(self) -> None:
+        """Cancel pending write-backs (the tab is going)."""
+        with self._lock:
+            for timer in self._timers.values():
+                timer.cancel()
+            self._timers.clear()

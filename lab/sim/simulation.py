@@ -157,6 +157,7 @@ class Simulation:
         self._no_external = np.zeros(self.n_joints)
         self._no_external.flags.writeable = False
         self._config = config if config is not None else SimulationConfig()
+        self._live: tuple[Disturbance, ...] = ()
         self._apply_config(self._config)
         self.initial_q_rad = (
             np.zeros(self.n_joints)
@@ -223,7 +224,20 @@ class Simulation:
             self._new_noise(config.seed)
         # A force that is no longer configured must stop acting.
         self.data.xfrc_applied[:] = 0.0
-        self._site_forces = tuple(d for d in config.disturbances if isinstance(d, SiteForce))
+        self._site_forces = tuple(
+            d for d in (*config.disturbances, *self._live) if isinstance(d, SiteForce)
+        )
+
+    @property
+    def live_disturbances(self) -> tuple[Disturbance, ...]:
+        """Disturbances applied from outside the lesson (a browser's pushes and hand), on a
+        channel of their own: a ``config`` change keeps them, :meth:`reset` clears them."""
+        return self._live
+
+    @live_disturbances.setter
+    def live_disturbances(self, disturbances: tuple[Disturbance, ...]) -> None:
+        self._live = tuple(disturbances)
+        self._apply_config(self._config)
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -258,6 +272,8 @@ class Simulation:
                 np.asarray(initial_q_rad, dtype=float), (self.n_joints,)
             ).copy()
         mujoco.mj_resetData(self.model, self.data)
+        if self._live:
+            self.live_disturbances = ()
         # Views into MjData's fixed buffers, cached: each attribute access costs ~1 µs.
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self.model.body_mass[:] = self._nominal_body_mass
@@ -346,10 +362,10 @@ class Simulation:
     def _apply_disturbances(self, t_s: float) -> np.ndarray:
         """Apply this period's disturbances; return the joint torques they amount to [N·m]
         (a site force counts as Jᵀ F)."""
-        if not self._config.disturbances:
+        if not (self._config.disturbances or self._live):
             return self._no_external
         external = np.zeros(self.n_joints)
-        for disturbance in self._config.disturbances:
+        for disturbance in (*self._config.disturbances, *self._live):
             if isinstance(disturbance, PayloadChange):
                 if t_s >= disturbance.time_s:
                     self.model.body_mass[self._body_id(disturbance.body)] = disturbance.mass_kg

@@ -1,0 +1,103 @@
+"""One tab's page, built from the lesson's declaration: the controls docked left, the report,
+live scope, experiments, sweep and lesson text in tabs docked right."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from typing import Any
+
+import viser
+
+from lab.lesson import Lesson
+from lab.server.panels.controls import ControlsPanel
+from lab.server.panels.downloads import DownloadsPanel
+from lab.server.panels.experiments import ExperimentsPanel
+from lab.server.panels.report_view import ReportView
+from lab.server.panels.scope import ScopePanel
+from lab.server.panels.sweep import SweepPanel
+from lab.server.push import LivePush
+from lab.server.report import ProgressQueues
+from lab.server.widgets import ParamChange
+
+#: Widths of the docked control panel (left) and report panel (right) [px].
+CONTROL_PANEL_WIDTH_PX = 380
+REPORT_PANEL_WIDTH_PX = 560
+
+
+@dataclass
+class TabLayout:
+    """The panels of one tab."""
+
+    controls: ControlsPanel
+    push: LivePush
+    report: ReportView
+    scope: ScopePanel
+    experiments: ExperimentsPanel | None
+    sweep: SweepPanel
+    downloads: DownloadsPanel
+
+
+@dataclass(frozen=True)
+class TabContext:
+    """What the panels of one tab act through.
+
+    Attributes:
+        client: The tab.
+        lesson: Its lesson.
+        model: The lesson's compiled model.
+        params: ``() -> the tab's current parameters``.
+        executor: The render process.
+        progress_queues: Where long jobs' progress comes back from.
+        stop: Set when the tab closes.
+    """
+
+    client: viser.ClientHandle
+    lesson: Lesson[Any, Any]
+    model: Any
+    params: Callable[[], Any]
+    executor: Executor
+    progress_queues: ProgressQueues
+    stop: threading.Event
+
+
+def build_tab(
+    context: TabContext,
+    lesson_names: dict[str, str],
+    on_pick_lesson: Callable[[str], None],
+    on_change: ParamChange,
+    on_action: Callable[[str], None],
+) -> TabLayout:
+    """Add every panel of ``context.lesson`` to the tab."""
+    client, lesson = context.client, context.lesson
+    gui = client.gui
+    controls = ControlsPanel(
+        gui, lesson, context.params(), lesson_names, on_pick_lesson, on_change, on_action
+    )
+    with controls.actions_folder:
+        push = LivePush(gui, lesson, context.model)
+    panel = gui.add_panel()
+    with panel.add_tab("Report", viser.Icon.CHART_LINE):
+        report = ReportView(gui, controls.challenges)
+        scope = ScopePanel(gui, lesson.scope)
+    experiments = None
+    if lesson.experiments:
+        with panel.add_tab("Experiments", viser.Icon.FLASK):
+            experiments = ExperimentsPanel(
+                gui, lesson, context.params, context.executor, context.progress_queues, context.stop
+            )
+    with panel.add_tab("Sweep", viser.Icon.CHART_DOTS):
+        sweep = SweepPanel(
+            gui, lesson, context.params, context.executor, context.progress_queues, context.stop
+        )
+    with panel.add_tab("Lesson", viser.Icon.BOOK):
+        gui.add_markdown(lesson.narrative)
+    with controls.downloads_folder:
+        downloads = DownloadsPanel(gui, client, lesson, lambda: report.last, context.executor)
+    panel.dock_right()
+    panel.set_width(REPORT_PANEL_WIDTH_PX)
+    gui.main_panel.dock_left()
+    gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
+    return TabLayout(controls, push, report, scope, experiments, sweep, downloads)

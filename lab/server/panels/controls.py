@@ -1,0 +1,107 @@
+"""The left panel: the lesson's title and picker, its status line, the Run buttons with the
+push's settings, the parameter folders, the challenges and the downloads' folder."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from lab.lesson import Lesson, first_steps
+from lab.parameters import param_specs, params_as_dict
+from lab.server.panels.report_view import challenges_markdown
+from lab.server.widgets import ParamChange, ParamControls
+
+#: The Run buttons.
+RESET, NEW_STEP, PUSH = "Reset", "New step", "Push"
+#: Parameter folders open on arrival (besides the first two, which always are).
+OPEN_GROUPS = ("Controller", "Parameters")
+#: How long a notice stays in the status line [s].
+NOTICE_S = 12.0
+
+
+class ControlsPanel:
+    """The widgets of the left panel (the push's own widgets are added by the caller inside the
+    actions folder, see :attr:`actions_folder`).
+
+    Args:
+        gui: The tab's GUI API.
+        lesson: The lesson.
+        params: Its initial parameters.
+        lesson_names: name → title of every lesson, for the picker.
+        on_pick_lesson: Called with a lesson name when the user picks another lesson.
+        on_change: Called with (name, safe value) after a valid parameter change.
+        on_action: Called with a Run button's name.
+    """
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        lesson: Lesson[Any, Any],
+        params: Any,
+        lesson_names: dict[str, str],
+        on_pick_lesson: Callable[[str], None],
+        on_change: ParamChange,
+        on_action: Callable[[str], None],
+    ) -> None:
+        gui.add_markdown(f"## {lesson.title}\n{lesson.summary}")
+        titles = {title: name for name, title in lesson_names.items()}
+        picker = gui.add_dropdown(
+            "Lesson", options=tuple(titles), initial_value=lesson_names[lesson.name]
+        )
+
+        @picker.on_update
+        def _(event: Any) -> None:
+            name = titles.get(event.target.value) if isinstance(event.target.value, str) else None
+            if name is not None and name != lesson.name:
+                on_pick_lesson(name)
+
+        self.status = gui.add_markdown("Starting…")
+        steps = first_steps(lesson.narrative, count=1)
+        if steps:
+            gui.add_markdown(f"**What to try first:** {steps[0]} *(more in the Lesson tab)*")
+        self._notice: tuple[float, str] = (0.0, "")
+        self.actions_folder = gui.add_folder("Actions")
+        with self.actions_folder:
+            actions = (RESET, NEW_STEP, PUSH) if lesson.new_step else (RESET, PUSH)
+            buttons = gui.add_button_group("Run", options=actions)
+            buttons.on_click(
+                lambda event: (
+                    on_action(event.target.value) if event.target.value in actions else None
+                )
+            )
+        specs = param_specs(lesson.params_type)
+        values = params_as_dict(params)
+        self.controls: dict[str, ParamControls] = {}
+        groups = tuple(dict.fromkeys(spec.group for spec in specs))
+        for group in groups:
+            opened = group in OPEN_GROUPS or group in groups[:2]
+            with gui.add_folder(group, expand_by_default=opened):
+                group_specs = tuple(spec for spec in specs if spec.group == group)
+                self.controls[group] = ParamControls(gui, group_specs, values, on_change)
+        with gui.add_folder("Challenges"):
+            self.challenges = gui.add_markdown(challenges_markdown(None))
+        self.downloads_folder = gui.add_folder("Downloads")
+
+    def receive(self, name: str, raw: object) -> Any | None:
+        """A value for parameter ``name`` as if from its widget (validated the same way)."""
+        for controls in self.controls.values():
+            if name in controls.handles:
+                return controls.receive(name, raw)
+        return None
+
+    def notify(self, text: str) -> None:
+        """Show ``text`` under the status line for :data:`NOTICE_S` seconds."""
+        self._notice = (time.perf_counter() + NOTICE_S, text)
+
+    def show_live(self, time_s: float, real_time_factor: float) -> None:
+        """The status line: the live arm's clock and how fast it runs, and the notice while it
+        lasts."""
+        live = f"Live: t = {time_s:.1f} s"
+        if math.isfinite(real_time_factor):
+            live += f", {real_time_factor:.2f}× real time"
+        until, notice = self._notice
+        self.status.content = f"{live}\n\n{notice}" if time.perf_counter() < until else live
