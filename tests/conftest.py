@@ -17,9 +17,12 @@ import pytest
 
 matplotlib.use("Agg")
 
+#: Software WebGL (SwiftShader): with --disable-gpu the 3D view stays blank.
 CHROMIUM_ARGS = [
     "--no-sandbox",
-    "--disable-gpu",
+    "--use-gl=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--ignore-gpu-blocklist",
     "--disable-background-networking",
     "--disable-component-update",
     "--no-first-run",

@@ -154,7 +154,9 @@ class LabServer:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         self._open(client, self.default_lesson)
 
-    def _open(self, client: viser.ClientHandle, lesson_name: str) -> None:
+    def _open(
+        self, client: viser.ClientHandle, lesson_name: str, panel: viser.PanelHandle | None = None
+    ) -> None:
         lesson = self.lessons[lesson_name]
         titles = {name: entry.title for name, entry in self.lessons.items()}
         session = LessonSession(
@@ -166,6 +168,7 @@ class LabServer:
             executor=self.executor,
             progress_queues=self.progress_queues,
             frame_rate_hz=self.frame_rate_hz,
+            panel=panel,
         )
         with self._sessions_lock:
             self._sessions[client.client_id] = session
@@ -173,10 +176,14 @@ class LabServer:
     def _switch(self, client: viser.ClientHandle, lesson_name: str) -> None:
         if lesson_name not in self.lessons:
             return
-        self._close(client.client_id)
-        client.gui.reset()
-        client.scene.reset()
-        self._open(client, lesson_name)
+        with self._sessions_lock:
+            session = self._sessions.pop(client.client_id, None)
+        if session is None:
+            return
+        session.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
+        panel, remove_old_widgets = session.release_gui()
+        self._open(client, lesson_name, panel)
+        remove_old_widgets()
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self._close(client.client_id)

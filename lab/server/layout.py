@@ -38,6 +38,22 @@ class TabLayout:
     experiments: ExperimentsPanel | None
     sweep: SweepPanel
     downloads: DownloadsPanel
+    panel: Any
+
+    def widgets(self, gui: viser.GuiApi) -> tuple[Any, ...]:
+        """Every widget this lesson put in the tab: its tabs of the right-hand panel and the
+        top-level widgets of the left one (not the panel itself, which a lesson switch keeps:
+        a docked panel whose tabs all go, or that is made anew, can come back at viser's
+        narrow default width)."""
+        root = gui._container_handle_from_uuid["root"]
+        return (*self.panel._tab_handles, *root._children.values())
+
+    def place_panels(self, gui: viser.GuiApi) -> None:
+        """Dock the controls left and the report panel right, at their widths."""
+        self.panel.dock_right()
+        self.panel.set_width(REPORT_PANEL_WIDTH_PX)
+        gui.main_panel.dock_left()
+        gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
 
 
 @dataclass(frozen=True)
@@ -69,8 +85,14 @@ def build_tab(
     on_pick_lesson: Callable[[str], None],
     on_change: ParamChange,
     on_action: Callable[[str], None],
+    panel: viser.PanelHandle | None = None,
 ) -> TabLayout:
-    """Add every panel of ``context.lesson`` to the tab."""
+    """Add every panel of ``context.lesson`` to the tab.
+
+    Args:
+        panel: The right-hand panel of the lesson shown before in this tab, kept across a
+            lesson switch (see :meth:`TabLayout.remove`); None makes a new one.
+    """
     client, lesson = context.client, context.lesson
     gui = client.gui
     controls = ControlsPanel(
@@ -78,7 +100,8 @@ def build_tab(
     )
     with controls.actions_folder:
         push = LivePush(gui, lesson, context.model)
-    panel = gui.add_panel()
+    kept = panel is not None
+    panel = panel if panel is not None else gui.add_panel()
     with panel.add_tab("Report", viser.Icon.CHART_LINE):
         report = ReportView(gui, controls.challenges)
         scope = ScopePanel(gui, lesson.scope)
@@ -96,8 +119,7 @@ def build_tab(
         gui.add_markdown(lesson.narrative)
     with controls.downloads_folder:
         downloads = DownloadsPanel(gui, client, lesson, lambda: report.last, context.executor)
-    panel.dock_right()
-    panel.set_width(REPORT_PANEL_WIDTH_PX)
-    gui.main_panel.dock_left()
-    gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
-    return TabLayout(controls, push, report, scope, experiments, sweep, downloads)
+    layout = TabLayout(controls, push, report, scope, experiments, sweep, downloads, panel)
+    if not kept:  # placing a docked panel again collapses it to viser's default width
+        layout.place_panels(gui)
+    return layout

@@ -25,7 +25,7 @@ import mujoco
 import viser
 
 from lab.lesson import Lesson
-from lab.server.layout import TabContext, build_tab
+from lab.server.layout import REPORT_PANEL_WIDTH_PX, TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
 from lab.server.panels.controls import NEW_STEP, PUSH, RESET
 from lab.server.push import live_site_force_n
@@ -39,6 +39,8 @@ LOGGER = logging.getLogger("lab.server")
 
 #: Scene updates per second for each tab.
 FRAME_RATE_HZ = 40.0
+#: Between a closed lesson's last updates and the removal of its widgets [s].
+RELEASE_PAUSE_S = 0.4
 #: A simulation thread that fails this many frames in a row gives up (and says so).
 MAX_FAILED_FRAMES = 5
 
@@ -54,6 +56,7 @@ class SessionStats:
     last_report_latency_s: float = math.nan
     report_latencies_s: list[float] = dataclasses.field(default_factory=list)
     real_time_factor: float = math.nan
+    failed_draws: int = 0
 
 
 class LessonSession:
@@ -68,6 +71,8 @@ class LessonSession:
         executor: Where headless runs and plots are computed (the server's render process).
         progress_queues: Where experiments' progress comes back from (default: same process).
         frame_rate_hz: Scene update rate.
+        panel: The right-hand panel a previous lesson in this tab left (see
+            :meth:`release_gui`); None makes a new one.
     """
 
     def __init__(
@@ -80,6 +85,7 @@ class LessonSession:
         executor: Executor,
         progress_queues: ProgressQueues | None = None,
         frame_rate_hz: float = FRAME_RATE_HZ,
+        panel: viser.PanelHandle | None = None,
     ) -> None:
         self.client, self.lesson, self.model = client, lesson, model
         self.stats = SessionStats()
@@ -160,18 +166,25 @@ class LessonSession:
         while not self._stop.is_set():
             frame_start = time.perf_counter()
             try:
-                applied_version = self._frame(pacer, applied_version, frame_start)
+                applied_version = self._advance(pacer, applied_version, frame_start)
                 failures = 0
             except Exception as error:  # a bug must not silently kill this tab's arm
                 failures += 1
                 if not self._recover_from_error(error, pacer, failures):
                     return
+            try:
+                self._draw(self.simulation, frame_start)
+            except Exception:  # a failed frame of drawing is not worth stopping the arm for
+                self.stats.failed_draws += 1
+                LOGGER.warning(
+                    "session %s: a frame was not drawn", self.client.client_id, exc_info=True
+                )
             self.stats.frames += 1
             now = time.perf_counter()
             self._stop.wait(max(0.0, pacer.next_frame_s(now) - now))
 
-    def _frame(self, pacer: RealTimePacer, applied_version: int, frame_start: float) -> int:
-        """One frame: parameters, commands, the control periods due, the drawing."""
+    def _advance(self, pacer: RealTimePacer, applied_version: int, frame_start: float) -> int:
+        """The simulation's part of a frame: parameters, commands, the control periods due."""
         simulation = self.simulation
         with self._lock:
             version, params = self._params_version, self._params
@@ -191,7 +204,6 @@ class LessonSession:
         self.stats.real_time_factor = self._meter.factor
         if divergence is not None:
             self._recover(simulation, params, divergence, pacer)
-        self._draw(simulation, frame_start)
         return version
 
     def _draw(self, simulation: Simulation, frame_start: float) -> None:
@@ -245,7 +257,7 @@ class LessonSession:
         )
 
     def _recover_from_error(self, error: Exception, pacer: RealTimePacer, failures: int) -> bool:
-        """Log a failed frame and reset the arm; False once it keeps failing (the loop ends)."""
+        """Log a failed step and reset the arm; False once it keeps failing (the loop ends)."""
         LOGGER.exception("session %s: a frame failed", self.client.client_id)
         if failures >= MAX_FAILED_FRAMES:
             self.tab.controls.notify("**The live arm stopped** after an error; reload the page.")
@@ -258,6 +270,28 @@ class LessonSession:
         return True
 
     # -- lifecycle ----------------------------------------------------------------------------
+
+    def release_gui(self) -> tuple[viser.PanelHandle, Callable[[], None]]:
+        """After :meth:`close`: clear this lesson's scene, and hand over the right-hand panel
+        for the next lesson with a function that removes this lesson's widgets — to be called
+        once the next lesson has added its own (so the panel is never empty)."""
+        self.client.scene.reset()
+        widgets = self.tab.widgets(self.client.gui)
+        client = self.client
+
+        def remove() -> None:
+            # The last updates of the stopped threads go first, and are given time to be
+            # applied: the page applies what arrived since its last animation frame together,
+            # removals before updates, so an update that lands with its widget's removal shows
+            # as a console error (software-rendered Chromium draws ~8 frames/s).
+            client.flush()
+            time.sleep(RELEASE_PAUSE_S)
+            for widget in widgets:
+                widget.remove()
+            panel.set_width(REPORT_PANEL_WIDTH_PX)  # a change of its tabs resets its width
+
+        panel = self.tab.panel
+        return panel, remove
 
     def close(self, report_timeout_s: float = 10.0) -> None:
         """Stop the simulation thread and the report worker (the tab is gone or switching).

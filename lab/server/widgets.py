@@ -28,7 +28,7 @@ LOGGER = logging.getLogger("lab.server")
 ParamChange = Callable[[str, Any], None]
 
 #: A clamped value is written back after this long without a new value for its widget [s].
-TYPING_PAUSE_S = 1.0
+TYPING_PAUSE_S = 1.5
 #: How long a widget's label says its value was kept within range [s].
 NOTE_S = 5.0
 #: A refused value is logged with at most this many characters of it.
@@ -57,6 +57,7 @@ class ParamControls:
         self._on_change = on_change
         self._lock = threading.RLock()  # setting a handle's value may re-enter receive()
         self._timers: dict[str, threading.Timer] = {}
+        self._closed = False
         self.handles: dict[str, Any] = {}
         for spec in specs:
             handle = self._add_widget(gui, spec, values[spec.name])
@@ -129,7 +130,7 @@ class ParamControls:
 
     def _correct(self, name: str, clamped: Any) -> None:
         with self._lock:
-            if self._timers.get(name) is None or self._values[name] != clamped:
+            if self._closed or self._timers.get(name) is None or self._values[name] != clamped:
                 return
             del self._timers[name]
         spec = self._specs[name]
@@ -139,11 +140,16 @@ class ParamControls:
         handle.label = f"{label} · kept within {spec.range_text}"
         restore = threading.Timer(NOTE_S, lambda: setattr(handle, "label", label))
         restore.daemon = True
+        with self._lock:
+            if self._closed:
+                return
+            self._timers[f"{name}/label"] = restore
         restore.start()
 
     def close(self) -> None:
         """Cancel pending write-backs (the tab is going)."""
         with self._lock:
+            self._closed = True
             for timer in self._timers.values():
                 timer.cancel()
             self._timers.clear()
