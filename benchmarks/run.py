@@ -1,7 +1,9 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
-    python benchmarks/run.py            # all three (about 2 minutes)
-    python benchmarks/run.py --only 2   # one of them (1, 2 or 3; comma-separated)
+    python benchmarks/run.py            # all of them (about 15 minutes)
+    python benchmarks/run.py --only 2   # one of them (1 … 7; comma-separated)
+
+6 and 7 are the soak and load runs (``soak.py``).
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -34,6 +36,7 @@ from typing import Any
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 REPO = HERE.parent
 JOINT_XML = REPO / "assets" / "joint.xml"
 
@@ -630,11 +633,16 @@ def bench_scene(
 
 
 def main() -> int:
+    from soak import bench_load, bench_soak
+
     # A session's frame loop can queue one last pose after its tab closed (teardown race in
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4,5", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4,5,6,7", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
+    parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
+    parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
     parser.add_argument("--clients", type=int, default=10, help="clients in benchmark 3")
     args = parser.parse_args()
     chosen = {part.strip() for part in args.only.split(",")}
@@ -650,6 +658,8 @@ def main() -> int:
         ("3", lambda summary: bench_scene(summary, clients=args.clients)),
         ("4", bench_lessons),
         ("5", bench_lesson_latency),
+        ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
+        ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
     ]
     for key, bench in steps:
         if key not in chosen:
