@@ -239,6 +239,68 @@ def test_the_callers_model_never_gets_the_payload() -> None:
     assert model.body_mass[model.body("payload").id] == 0.0, "the simulation works on a copy"
 
 
+# -- live disturbances ---------------------------------------------------------------------------
+
+
+def joint_simulation(**config: object) -> Simulation:
+    """joint.xml at rest hanging down under a zero controller."""
+    return Simulation(
+        load_model("joint.xml"),
+        Stub(),
+        StepReference.constant(0.0),
+        SimulationConfig(**config),  # type: ignore[arg-type]
+    )
+
+
+def test_a_live_push_acts_like_a_configured_one_and_shows_in_tau_external() -> None:
+    push = Push(0.01, 2.0, 0.01)
+    configured = joint_simulation(disturbances=(push,)).run(0.05).trace
+    live = joint_simulation()
+    live.live_disturbances = (push,)
+    pushed = live.run(0.05).trace
+    assert np.count_nonzero(pushed.tau_external[:, 0]) == 10, "a 10 ms push spans 10 periods"
+    np.testing.assert_array_equal(pushed.tau_external, configured.tau_external)
+    np.testing.assert_array_equal(pushed.q, configured.q, "the live push moves the joint alike")
+    assert pushed.q[-1, 0] > 1e-4, "and it does move it"
+
+
+def test_a_live_push_survives_a_new_config_and_a_lesson_never_sees_it() -> None:
+    simulation = joint_simulation()
+    push = Push(0.0, 2.0, 1.0)
+    simulation.live_disturbances = (push,)
+    simulation.config = SimulationConfig(torque_limit_nm=5.0)
+    assert simulation.config.disturbances == (), "the live channel is not in the config"
+    assert simulation.live_disturbances == (push,), "a new config keeps the live push"
+    simulation.step()
+    assert simulation.recorder.trace().tau_external[0, 0] == 2.0, "and it still acts"
+
+
+def test_reset_clears_the_live_disturbances_and_their_torque() -> None:
+    simulation = joint_simulation()
+    simulation.live_disturbances = (Push(0.0, 2.0, 1.0),)
+    simulation.step()
+    simulation.reset()
+    assert simulation.live_disturbances == ()
+    simulation.step()
+    assert simulation.recorder.trace().tau_external[0, 0] == 0.0
+    assert simulation.data.qfrc_applied[0] == 0.0, "no torque is left acting on the joint"
+
+
+def test_clearing_the_live_channel_stops_its_torque_at_once() -> None:
+    simulation = joint_simulation()
+    simulation.live_disturbances = (Push(0.0, 2.0, 1.0),)
+    simulation.step()
+    simulation.live_disturbances = ()
+    simulation.step()
+    trace = simulation.recorder.trace()
+    assert trace.tau_external[1, 0] == 0.0 and simulation.data.qfrc_applied[0] == 0.0
+
+
+def test_a_payload_is_no_live_disturbance() -> None:
+    with pytest.raises(LabError, match="a payload change belongs in config.disturbances"):
+        joint_simulation().live_disturbances = (PayloadChange(0.0, 1.0),)
+
+
 # -- saturation ----------------------------------------------------------------------------------
 
 

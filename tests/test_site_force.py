@@ -121,3 +121,20 @@ def test_an_unknown_site_is_a_clear_error() -> None:
     simulation = _arm2(SiteForce(0.0, (1.0, 0.0, 0.0), site="hand"))
     with pytest.raises(LabError, match="no site 'hand'"):
         simulation.step()
+
+
+def test_a_site_force_on_the_live_channel_moves_the_tip_as_one_in_the_config_does() -> None:
+    force = SiteForce(0.002, (6.0, 0.0, -3.0), duration_s=0.01, source="hand")
+    configured = _arm2(force)
+    live = _arm2(None)
+    live.live_disturbances = (force,)
+    for simulation in (configured, live):
+        simulation.run(0.03)
+    np.testing.assert_array_equal(
+        live.recorder.trace().tau_external, configured.recorder.trace().tau_external
+    )
+    np.testing.assert_array_equal(live.q_rad, configured.q_rad, "the tip is pushed alike")
+    at_rest = _arm2(None)
+    at_rest.run(0.03)
+    assert np.linalg.norm(live.q_rad - at_rest.q_rad) > 1e-4, "and it is pushed at all"
+    assert live.config.disturbances == (), "while the config holds no force"

@@ -1,7 +1,7 @@
 """Controllers: pure, discrete-time, called once per control period."""
 
 from lab.controllers.admittance import AdmittanceController
-from lab.controllers.base import Command, Controller, Observation
+from lab.controllers.base import Command, Controller, Observation, Signal, declared_signals
 from lab.controllers.gravity import GravityCompensatedPid, GravityModel, OperatingPointPid
 from lab.controllers.impedance import CartesianImpedance, ImpedanceController
 from lab.controllers.pid import AntiWindup, Pid, PidGains, PidOptions
@@ -20,4 +20,6 @@ __all__ = [
     "Pid",
     "PidGains",
     "PidOptions",
+    "Signal",
+    "declared_signals",
 ]

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import NamedTuple, Protocol
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol, TypeAlias
 
 import numpy as np
+
+from lab.errors import LabError
+
+#: One period's value of a signal: ``size`` floats (an array, a sequence, or a float if size 1).
+SignalValue: TypeAlias = "np.ndarray | Sequence[float] | float"
 
 
 class Observation(NamedTuple):
@@ -30,6 +36,36 @@ class Observation(NamedTuple):
     sensors: np.ndarray = np.zeros(0)
 
 
+@dataclass(frozen=True)
+class Signal:
+    """The declaration of a controller's internal signal (an observer's estimate, a solve time).
+
+    A controller that declares signals in its ``signals`` attribute returns their values every
+    control period in :attr:`Command.signals`; the simulation records them into the trace and
+    keeps the newest for a live scope.
+
+    Attributes:
+        name: Key in :attr:`Command.signals` and ``Trace.signals`` (snake_case, e.g. ``"q_hat"``).
+        unit: Unit of every element, e.g. ``"rad"``, ``"rad/s"``, ``"N·m"``, ``"s"``; ``"1"`` if
+            dimensionless.
+        size: Number of floats per control period, ≥ 1.
+        description: What the signal is, in a sentence for the student.
+    """
+
+    name: str
+    unit: str
+    size: int = 1
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise LabError(f"a signal's name must be a snake_case identifier, got {self.name!r}")
+        if not (isinstance(self.size, int) and self.size >= 1):
+            raise LabError(
+                f"signal {self.name!r}: size must be a whole number >= 1, got {self.size}"
+            )
+
+
 class Command(NamedTuple):
     """The controller's output for one control period.
 
@@ -37,14 +73,22 @@ class Command(NamedTuple):
         tau: Commanded joint torques [N·m], shape (n,), after the controller's own saturation.
         terms: Named contributions to ``tau`` [N·m] (e.g. ``"p"``, ``"i"``, ``"d"``,
             ``"gravity"``), each of shape (n,); they add up to ``tau`` before saturation.
+        signals: This period's value of each signal the controller declares (see
+            :class:`Signal`), name → ``size`` floats in the declared unit; empty if it declares
+            none. The simulation keeps references: return fresh values, never mutate them later.
     """
 
     tau: np.ndarray
     terms: Mapping[str, np.ndarray] = {}
+    signals: Mapping[str, SignalValue] = {}
 
 
 class Controller(Protocol):
-    """A discrete-time controller called once per control period ``dt_s``."""
+    """A discrete-time controller called once per control period ``dt_s``.
+
+    A controller may also have an attribute ``signals: tuple[Signal, ...]`` declaring the
+    internal signals its commands carry (read by :func:`declared_signals`; absent = none).
+    """
 
     dt_s: float
 
@@ -54,3 +98,19 @@ class Controller(Protocol):
     def compute(self, observation: Observation) -> Command:
         """Return the torque command for this control instant (mutates internal state)."""
         ...
+
+
+def declared_signals(controller: object) -> tuple[Signal, ...]:
+    """The signals ``controller`` declares in its ``signals`` attribute (none if it has none).
+
+    Raises:
+        LabError: If a declaration is not a :class:`Signal` or two share a name.
+    """
+    signals = tuple(getattr(controller, "signals", ()))
+    names = [signal.name for signal in signals if isinstance(signal, Signal)]
+    if len(names) != len(signals):
+        raise LabError(f"{type(controller).__name__}.signals must hold Signal declarations")
+    duplicates = sorted({name for name in names if names.count(name) > 1})
+    if duplicates:
+        raise LabError(f"{type(controller).__name__} declares the signal(s) {duplicates} twice")
+    return signals

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -48,7 +49,7 @@ class DivergenceLimits:
 
 
 def check_tracking_error(
-    q_rad: list[float], q_ref_rad: list[float], t_s: float, limits: DivergenceLimits
+    q_rad: Sequence[float], q_ref_rad: Sequence[float], t_s: float, limits: DivergenceLimits
 ) -> Divergence | None:
     """A Divergence if any joint is further than ``limits.max_abs_error_rad`` from its reference."""
     bound = limits.max_abs_error_rad
@@ -63,41 +64,56 @@ def check_tracking_error(
     return None
 
 
-def check_divergence(
-    data: mujoco.MjData,
+def check_state(
     expected_time_s: float,
+    time_s: float,
+    qpos: Sequence[float],
+    qvel: Sequence[float],
     limits: DivergenceLimits,
-    check_warnings: bool = True,
-    qpos: np.ndarray | None = None,
-    qvel: np.ndarray | None = None,
+    q_rad: Sequence[float] = (),
+    q_ref_rad: Sequence[float] = (),
+    warning_counts: Sequence[int] | None = None,
 ) -> Divergence | None:
-    """Return a :class:`Divergence` if the state is non-finite, out of bounds or was reset by MuJoCo.
+    """Return a :class:`Divergence` if the state just stepped to is lost, out of bounds,
+    non-finite, or was reset by MuJoCo; None if it is fine.
 
-    ``expected_time_s`` is the time the step should have reached: MuJoCo's automatic reset on a
-    bad state sends time backwards, which is how that reset is seen even when its warning
-    counter was cleared. Reading MuJoCo's warning counters costs ~5 µs, so the simulation asks
-    for them (``check_warnings``) only every few control periods; the bounds below catch a
-    blow-up long before MuJoCo's own 1e10 threshold. ``qpos``/``qvel`` may be passed as cached
-    views of ``data``'s buffers (attribute access on MjData costs ~1 µs each).
+    Plain floats in, checked in that order: the tracking error of the actuated joints ``q_rad``
+    against ``q_ref_rad`` (only if ``limits.max_abs_error_rad`` is finite), MuJoCo's fatal
+    warnings (if ``warning_counts``, ``data.warning.number``, is given), time, velocities, angles.
+    This runs every control period, so a fine state costs a few comparisons.
+
+    Args:
+        expected_time_s: The time the step should have reached [s]. MuJoCo's automatic reset on
+            a bad state sends ``time_s`` backwards, which is how that reset is seen even when
+            its warning counter was cleared.
+        time_s: ``data.time`` after the step [s].
+        qpos: All of ``data.qpos``. qvel: All of ``data.qvel``.
+        limits: The bounds; they catch a blow-up long before MuJoCo's own 1e10 threshold.
+        q_rad: The actuated joints' angles [rad]. q_ref_rad: Their references [rad].
+        warning_counts: MuJoCo's warning counters; None skips them (reading costs ~0.5 µs, so
+            the simulation reads them only every few control periods).
     """
-    qpos = data.qpos if qpos is None else qpos
-    qvel = data.qvel if qvel is None else qvel
-    if check_warnings:
+    bound = limits.max_abs_error_rad
+    if bound < math.inf:
+        for q, q_ref in zip(q_rad, q_ref_rad, strict=True):
+            if abs(q - q_ref) > bound:
+                return check_tracking_error(q_rad, q_ref_rad, expected_time_s, limits)
+    if warning_counts is not None:
         for warning, reason in _FATAL_WARNINGS.items():
-            if data.warning[warning].number > 0:
+            if warning_counts[warning] > 0:
                 return Divergence(expected_time_s, reason)
-    if data.time < expected_time_s - 1e-9:
+    if time_s < expected_time_s - 1e-9:
         return Divergence(expected_time_s, "MuJoCo reset the unstable simulation")
     max_qd = limits.max_abs_qd_rad_s
-    for value in qvel.tolist():
-        if not abs(value) <= max_qd:  # also true for NaN
+    for value in qvel:
+        if not -max_qd <= value <= max_qd:  # also true for NaN
             return Divergence(
                 expected_time_s,
                 f"a joint spun faster than {max_qd:.0f} rad/s (or became NaN): the loop is unstable",
             )
     max_q = limits.max_abs_q_rad
-    for value in qpos.tolist():
-        if not abs(value) <= max_q:
+    for value in qpos:
+        if not -max_q <= value <= max_q:
             return Divergence(
                 expected_time_s, "a joint wound up more than 100 turns (or became NaN)"
             )

@@ -6,10 +6,11 @@ Each control period (1/``control_rate_hz``) the simulation
    Gaussian noise;
 2. asks the controller for a torque, saturates it at the torque limit and passes it through a
    first-order actuator lag ``T_a τ̇ + τ = τ_cmd`` (exact discretisation);
-3. applies disturbances (push, torque step, payload change) and steps MuJoCo at its own timestep
-   until the period is over;
-4. records the sample and checks for divergence, which stops the run with a typed
-   :class:`~lab.sim.divergence.Divergence` instead of an exception.
+3. applies disturbances (push, torque step, payload change, site force: those of its
+   ``config`` and the ``live_disturbances`` a browser adds) and steps MuJoCo at its own
+   timestep until the period is over;
+4. records the sample (and the controller's declared signals) and checks for divergence, which
+   stops the run with a typed :class:`~lab.sim.divergence.Divergence` instead of an exception.
 """
 
 from __future__ import annotations
@@ -17,31 +18,35 @@ from __future__ import annotations
 import collections
 import copy
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from lab.controllers.base import Controller, Observation
-from lab.errors import LabError
-from lab.sim.disturbances import Disturbance, PayloadChange, SiteForce
-from lab.sim.divergence import (
-    Divergence,
-    DivergenceLimits,
-    check_divergence,
-    check_tracking_error,
+from lab.controllers.base import (
+    Controller,
+    Observation,
+    Signal,
+    SignalValue,
+    declared_signals,
 )
+from lab.errors import LabError
+from lab.sim.disturbances import Disturbance, PayloadChange, Push, SiteForce, TorqueStep
+from lab.sim.divergence import Divergence, DivergenceLimits, check_state
 from lab.sim.mujoco_logging import quiet_mujoco_logging
 from lab.sim.reference import StepReference
 from lab.sim.trace import Trace, TraceRecorder
 
 ProgressCallback = Callable[[float], None]
 
-#: MuJoCo's warning counters are read every this many control periods (reading costs ~5 µs).
+#: MuJoCo's warning counters are read every this many control periods (reading costs ~0.5 µs).
 _WARNING_CHECK_PERIOD = 10
 #: Sensor noise samples drawn per numpy call.
 _NOISE_BLOCK = 1000
+#: ``tuple.__new__``: builds an :class:`Observation` without NamedTuple's Python-level
+#: ``__new__`` (half the cost, and it is built 1000×/s).
+_new_tuple = tuple.__new__
 
 
 @dataclass(frozen=True)
@@ -124,6 +129,10 @@ class Simulation:
 
     The simulation owns a private copy of the model (a payload change never leaks into the
     caller's model) and its ``MjData``. Not thread-safe: one thread steps it.
+
+    Disturbances come from two channels, applied alike: ``config.disturbances`` (the lesson's
+    plant) and :attr:`live_disturbances` (what a browser adds while it runs), which belongs to
+    the simulation alone: a new ``config`` keeps it, :meth:`reset` clears it.
     """
 
     def __init__(
@@ -140,7 +149,6 @@ class Simulation:
         #: The model as given (a payload change alters only ``self.model``).
         self.nominal_model = model
         self.data = mujoco.MjData(self.model)
-        self.controller = controller
         self.reference = reference
         self._nominal_body_mass = self.model.body_mass.copy()
         self._body_ids: dict[str, int] = {}
@@ -151,11 +159,14 @@ class Simulation:
         joint_ids = self.model.actuator_trnid[:, 0]
         self._qpos_index = _as_index(self.model.jnt_qposadr[joint_ids])
         self._dof_index = _as_index(self.model.jnt_dofadr[joint_ids])
+        # Whether qpos is exactly the actuated joints' angles (then one list serves for both).
+        index = self._qpos_index
+        self._all_qpos_actuated = isinstance(index, slice) and index == slice(0, self.model.nq)
         self.n_joints = int(self.model.nu)
         self.n_sensors = int(self.model.nsensordata)
         self._no_sensors = np.zeros(0)
-        self._no_external = np.zeros(self.n_joints)
-        self._no_external.flags.writeable = False
+        self._no_external = [0.0] * self.n_joints
+        self._live: tuple[Disturbance, ...] = ()
         self._config = config if config is not None else SimulationConfig()
         self._apply_config(self._config)
         self.initial_q_rad = (
@@ -170,7 +181,7 @@ class Simulation:
             if initial_tau_nm is None
             else np.broadcast_to(np.asarray(initial_tau_nm, dtype=float), (self.n_joints,)).copy()
         )
-        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
+        self.controller = controller
         self.reset()
 
     # -- configuration -------------------------------------------------------------------------
@@ -184,6 +195,29 @@ class Simulation:
         """Change the plant live (torque limit, lag, delay, noise); the state carries over."""
         self._apply_config(config)
         self._config = config
+
+    @property
+    def live_disturbances(self) -> tuple[Disturbance, ...]:
+        """Disturbances added while the simulation runs (a browser's pushes and hand forces).
+
+        Applied each control period exactly like ``config.disturbances`` (their torques count
+        in ``tau_external``), but owned by the simulation: a new ``config`` keeps them,
+        :meth:`reset` clears them. Joint torques (:class:`Push`, :class:`TorqueStep`) and
+        :class:`SiteForce` s only: a payload is part of the plant, set it in ``config``.
+        """
+        return self._live
+
+    @live_disturbances.setter
+    def live_disturbances(self, disturbances: Iterable[Disturbance]) -> None:
+        live = tuple(disturbances)
+        for disturbance in live:
+            if not isinstance(disturbance, Push | TorqueStep | SiteForce):
+                raise LabError(
+                    f"a live disturbance is a Push, a TorqueStep or a SiteForce, got "
+                    f"{disturbance!r} (a payload change belongs in config.disturbances)"
+                )
+        self._live = live
+        self._sort_disturbances()
 
     def _apply_config(self, config: SimulationConfig) -> None:
         timestep = float(self.model.opt.timestep)
@@ -202,6 +236,11 @@ class Simulation:
         self._substeps = int(round(steps))
         self.dt_s = self._substeps * timestep
         self._delay_steps = int(round(config.measurement_delay_s / self.dt_s))
+        self._exact_measurement = (
+            self._delay_steps == 0
+            and config.noise_std_rad == 0
+            and not (config.sensor_noise_std > 0 and self.n_sensors)
+        )
         self._lag_alpha = (
             1.0
             if config.actuator_lag_s == 0
@@ -221,9 +260,77 @@ class Simulation:
         if getattr(self, "_noise_seed", None) != config.seed:
             self._noise_seed = config.seed
             self._new_noise(config.seed)
-        # A force that is no longer configured must stop acting.
+        self._sort_disturbances(config)
+
+    def _sort_disturbances(self, config: SimulationConfig | None = None) -> None:
+        """Split both channels' disturbances by how step() applies them, config's first; a
+        force or torque no longer in either must stop acting."""
+        every = (*(config or self._config).disturbances, *self._live)
+        self._payloads = tuple(d for d in every if isinstance(d, PayloadChange))
+        self._joint_torques = tuple(d for d in every if isinstance(d, Push | TorqueStep))
+        self._site_forces = tuple(d for d in every if isinstance(d, SiteForce))
+        self._has_disturbances = bool(every)
         self.data.xfrc_applied[:] = 0.0
-        self._site_forces = tuple(d for d in config.disturbances if isinstance(d, SiteForce))
+        self.data.qfrc_applied[self._dof_index] = 0.0
+
+    # -- controller ----------------------------------------------------------------------------
+
+    @property
+    def controller(self) -> Controller:
+        return self._controller
+
+    @controller.setter
+    def controller(self, controller: Controller) -> None:
+        """Swap the controller live (its signals are checked again on the next period)."""
+        self._controller = controller
+        self._signal_specs = declared_signals(controller)
+        self._signals_unchecked = True
+        self._latest_signals: Mapping[str, SignalValue] = {}
+        if hasattr(self, "recorder"):
+            self.recorder.set_signals(self._signal_specs)
+
+    @property
+    def signal_specs(self) -> tuple[Signal, ...]:
+        """The signals the controller declares (read when it is set and at :meth:`reset`)."""
+        return self._signal_specs
+
+    @property
+    def latest_signals(self) -> dict[str, np.ndarray]:
+        """The newest value of each declared signal, name → copy of shape (size,).
+
+        Updated every control period, also while :attr:`record` is off (a live scope reads
+        it); empty before the first period after a reset and if the controller declares none.
+        """
+        latest = self._latest_signals
+        return {
+            signal.name: np.array(latest[signal.name], dtype=float).reshape(signal.size)
+            for signal in self._signal_specs
+            if signal.name in latest
+        }
+
+    def _check_signals(self, signals: Mapping[str, SignalValue]) -> None:
+        """Raise a LabError unless ``signals`` holds each declared signal at its declared size
+        (checked on the first period after a reset or a new controller, not on every one)."""
+        name = type(self._controller).__name__
+        declared = {signal.name: signal for signal in self._signal_specs}
+        for key, value in signals.items():
+            signal = declared.get(key)
+            if signal is None:
+                raise LabError(
+                    f"{name} returned the signal {key!r}, which it does not declare "
+                    f"(declared: {sorted(declared) or 'none'}): add Signal({key!r}, unit) to "
+                    f"its signals"
+                )
+            size = int(np.size(value))
+            if size != signal.size:
+                raise LabError(
+                    f"{name} returned {size} value(s) for the signal {key!r}, which it declares "
+                    f"of size {signal.size}"
+                )
+        missing = sorted(declared.keys() - signals.keys())
+        if missing:
+            raise LabError(f"{name} declares the signal(s) {missing} but did not return them")
+        self._signals_unchecked = False
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -252,7 +359,8 @@ class Simulation:
         return np.array(self.data.qvel[self._dof_index])
 
     def reset(self, initial_q_rad: np.ndarray | float | None = None) -> None:
-        """Back to t = 0 at rest at ``initial_q_rad`` (default: the constructor's), trace cleared."""
+        """Back to t = 0 at rest at ``initial_q_rad`` (default: the constructor's), trace and
+        live disturbances cleared."""
         if initial_q_rad is not None:
             self.initial_q_rad = np.broadcast_to(
                 np.asarray(initial_q_rad, dtype=float), (self.n_joints,)
@@ -263,18 +371,22 @@ class Simulation:
         self.model.body_mass[:] = self._nominal_body_mass
         self.data.qpos[self._qpos_index] = self.initial_q_rad
         mujoco.mj_forward(self.model, self.data)
-        self.controller.reset()
+        self._controller.reset()
         self._new_noise(self._config.seed)
         self._tau_applied = [float(value) for value in self.initial_tau_nm]
         self._measurements: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._measurements = collections.deque()
         self._resize_delay_line()
-        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
+        self.live_disturbances = ()
+        self.controller = self._controller  # its declared signals may have changed
+        self.recorder = TraceRecorder(
+            self.n_joints, n_sensors=self.n_sensors, signals=self._signal_specs
+        )
         self._steps_done = 0
 
     def _resize_delay_line(self) -> None:
         # Holds the d most recent samples; step() appends the new one and takes the oldest,
-        # so the controller sees the sample from d control periods ago (d = 0: the current one).
+        # so the controller sees the sample from d control periods ago (d = 0: none is held).
         current = (self.q_rad, self.qd_rad_s, self._sensor_sample())
         length = self._delay_steps
         while len(self._measurements) < length:
@@ -287,52 +399,92 @@ class Simulation:
     def step(self) -> Divergence | None:
         """Advance one control period and record it; return a Divergence if the loop blew up.
 
-        This runs 1000×/s per session, so the per-joint arithmetic is done in plain floats
-        (several times faster than numpy on arrays of one to seven elements).
+        This runs 1000×/s per session, so it is written for the interpreter: plain floats
+        (several times faster than numpy on arrays of one to seven elements), comparisons
+        instead of ``min``/``max``, and numpy arrays only for the controller's observation
+        (without delay or noise that is the true state itself); the row is recorded as floats.
         """
-        model, data, config = self.model, self.data, self._config
-        t = float(data.time)
+        data = self.data
+        t = data.time
         q_true = self._qpos[self._qpos_index].copy()
         qd_true = self._qvel[self._dof_index].copy()
-        sensors_true = self._sensor_sample()
-        self._measurements.append((q_true, qd_true, sensors_true))
-        q_delayed, qd_delayed, sensors_measured = self._measurements.popleft()
-        q_measured = q_delayed
-        if config.noise_std_rad > 0:
-            q_measured = q_delayed + self._q_noise.sample(config.noise_std_rad)
-        if config.sensor_noise_std > 0 and self.n_sensors:
-            sensors_measured = sensors_measured + self._sensor_noise.sample(config.sensor_noise_std)
-        q_ref = self.reference.position_rad(t)
-        observation = Observation(
-            t, q_measured, qd_delayed, q_ref, self.reference.velocity_rad_s(t), sensors_measured
-        )
-        command = self.controller.compute(observation)
+        sensors_true = data.sensordata.copy() if self.n_sensors else self._no_sensors
+        if self._exact_measurement:
+            q_measured, qd_measured, sensors_measured = q_true, qd_true, sensors_true
+        else:
+            q_measured, qd_measured, sensors_measured = self._measure(q_true, qd_true, sensors_true)
+        reference = self.reference
+        q_ref = reference.position_rad(t)
+        qd_ref = reference.velocity_rad_s(t)
+        observation = (t, q_measured, qd_measured, q_ref, qd_ref, sensors_measured)
+        command = self._controller.compute(_new_tuple(Observation, observation))
+        if self._signals_unchecked:
+            self._check_signals(command.signals)
+        self._latest_signals = command.signals
         tau_command = command.tau.tolist()
         if not math.isfinite(sum(tau_command)):
             return Divergence(t, "the controller commanded a NaN or infinite torque")
-        alpha = self._lag_alpha
-        applied = self._tau_applied
-        for j, (u, limit) in enumerate(zip(tau_command, self._torque_limit_list, strict=True)):
-            saturated = min(max(u, -limit), limit)
-            applied[j] += alpha * (saturated - applied[j])
-        tau_external = self._apply_disturbances(t)
-        self._ctrl[:] = applied
-        if self.record:
-            row = (q_true, q_measured, q_ref, qd_true, tuple(applied), tau_command, tau_external)
-            self.recorder.append(t, (*row, sensors_true) if self.n_sensors else row, command.terms)
-        for _ in range(self._substeps):
-            mujoco.mj_step(model, data)
-        self._steps_done += 1
-        check_warnings = self._steps_done % _WARNING_CHECK_PERIOD == 0
-        if config.limits.max_abs_error_rad < math.inf:
-            lost = check_tracking_error(
-                self._qpos[self._qpos_index].tolist(), q_ref.tolist(), t + self.dt_s, config.limits
+        if len(tau_command) != self.n_joints:
+            raise LabError(
+                f"{type(self._controller).__name__} commanded {len(tau_command)} torques for "
+                f"{self.n_joints} actuated joints"
             )
-            if lost is not None:
-                return lost
-        return check_divergence(
-            data, t + self.dt_s, config.limits, check_warnings, self._qpos, self._qvel
+        alpha, applied, limits, ctrl = (
+            self._lag_alpha,
+            self._tau_applied,
+            self._torque_limit_list,
+            self._ctrl,
         )
+        for j in range(self.n_joints):
+            u, limit = tau_command[j], limits[j]
+            saturated = -limit if u < -limit else (limit if u > limit else u)
+            applied[j] += alpha * (saturated - applied[j])
+            ctrl[j] = applied[j]
+        tau_external = self._apply_disturbances(t) if self._has_disturbances else self._no_external
+        q_ref_values = q_ref.tolist()
+        if self.record:
+            q_values = q_true.tolist()
+            row = [
+                t,
+                *q_values,
+                *(q_values if q_measured is q_true else q_measured.tolist()),
+                *q_ref_values,
+                *qd_true.tolist(),
+                *applied,
+                *tau_command,
+                *tau_external,
+            ]
+            if self.n_sensors:
+                row += sensors_true.tolist()
+            self.recorder.append(row, command.terms, command.signals)
+        mujoco.mj_step(self.model, data, self._substeps)
+        self._steps_done += 1
+        qpos = self._qpos.tolist()
+        return check_state(
+            t + self.dt_s,
+            data.time,
+            qpos,
+            self._qvel.tolist(),
+            self._config.limits,
+            qpos if self._all_qpos_actuated else self._qpos[self._qpos_index].tolist(),
+            q_ref_values,
+            data.warning.number.tolist() if self._steps_done % _WARNING_CHECK_PERIOD == 0 else None,
+        )
+
+    def _measure(
+        self, q_rad: np.ndarray, qd_rad_s: np.ndarray, sensors: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the controller sees of the true state: delayed through the delay line, the
+        angles and the other sensors noisy as configured."""
+        if self._delay_steps:
+            self._measurements.append((q_rad, qd_rad_s, sensors))
+            q_rad, qd_rad_s, sensors = self._measurements.popleft()
+        config = self._config
+        if config.noise_std_rad > 0:
+            q_rad = q_rad + self._q_noise.sample(config.noise_std_rad)
+        if config.sensor_noise_std > 0 and self.n_sensors:
+            sensors = sensors + self._sensor_noise.sample(config.sensor_noise_std)
+        return q_rad, qd_rad_s, sensors
 
     def _sensor_sample(self) -> np.ndarray:
         """The true sensor readings now (MuJoCo computes them during the last step)."""
@@ -343,22 +495,20 @@ class Simulation:
         self._q_noise = _BlockNoise(seed, self.n_joints)
         self._sensor_noise = _BlockNoise(seed + 1, self.n_sensors)
 
-    def _apply_disturbances(self, t_s: float) -> np.ndarray:
-        """Apply this period's disturbances; return the joint torques they amount to [N·m]
-        (a site force counts as Jᵀ F)."""
-        if not self._config.disturbances:
-            return self._no_external
+    def _apply_disturbances(self, t_s: float) -> list[float]:
+        """Apply this period's disturbances (config's, then the live ones); return the joint
+        torques they amount to [N·m] (a site force counts as Jᵀ F)."""
+        for payload in self._payloads:
+            if t_s >= payload.time_s:
+                self.model.body_mass[self._body_id(payload.body)] = payload.mass_kg
         external = np.zeros(self.n_joints)
-        for disturbance in self._config.disturbances:
-            if isinstance(disturbance, PayloadChange):
-                if t_s >= disturbance.time_s:
-                    self.model.body_mass[self._body_id(disturbance.body)] = disturbance.mass_kg
-            elif not isinstance(disturbance, SiteForce):
-                external[disturbance.joint] += disturbance.torque_at(t_s)
+        for disturbance in self._joint_torques:
+            external[disturbance.joint] += disturbance.torque_at(t_s)
         self.data.qfrc_applied[self._dof_index] = external
         if self._site_forces:
             external = external + self._apply_site_forces(t_s)
-        return external
+        values: list[float] = external.tolist()
+        return values
 
     def _apply_site_forces(self, t_s: float) -> np.ndarray:
         """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints.
