@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -31,6 +31,14 @@ from lab.controllers.base import Command, Observation
 from lab.errors import LabError
 
 AntiWindup = Literal["none", "clamping", "back_calculation"]
+
+
+_NO_SIGNALS: dict[str, float] = {}
+
+
+def _command(tau: np.ndarray, terms: dict[str, np.ndarray]) -> Command:
+    """``Command(tau, terms)`` without NamedTuple's Python-level ``__new__`` (built 1000×/s)."""
+    return tuple.__new__(Command, (tau, terms, _NO_SIGNALS))
 
 
 @dataclass(frozen=True)
@@ -90,11 +98,24 @@ def derivative_filter_alpha(dt_s: float, cutoff_hz: float | None) -> float:
     return dt_s / (dt_s + time_constant_s)
 
 
+class _Law(NamedTuple):
+    """The PID's constants for one set of gains, options and period (see :meth:`Pid.compute`)."""
+
+    kp: float
+    ki_h: float  # Ki·h [N·m/rad]
+    kd: float
+    alpha: float
+    limit: float  # inf = unlimited
+    on_measurement: bool
+    anti_windup: AntiWindup  # "none" also when Ki = 0: nothing to wind up
+    back_calculation_gain: float  # h / T_t
+
+
 class Pid:
     """Independent PID loops on n joints (see the module docstring for the law).
 
-    Gains and options may be replaced between calls (``pid.gains = ...``): the state carries over,
-    so a slider change is bumpless.
+    Gains, options and period may be replaced between calls (``pid.gains = ...``): the state
+    carries over, so a slider change is bumpless.
     """
 
     def __init__(
@@ -106,18 +127,49 @@ class Pid:
     ) -> None:
         if not dt_s > 0:
             raise LabError(f"dt_s must be > 0 s, got {dt_s}")
-        self.gains = gains
-        self.options = options if options is not None else PidOptions()
-        self.dt_s = dt_s
+        self._gains = gains
+        self._options = options if options is not None else PidOptions()
+        self._dt_s = dt_s
+        self._law: _Law | None = None
         self.n_joints = n_joints
         self.reset()
+
+    @property
+    def gains(self) -> PidGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: PidGains) -> None:
+        self._gains, self._law = gains, None
+
+    @property
+    def options(self) -> PidOptions:
+        return self._options
+
+    @options.setter
+    def options(self, options: PidOptions) -> None:
+        self._options, self._law = options, None
+
+    @property
+    def dt_s(self) -> float:
+        """Control period h [s]."""
+        return self._dt_s
+
+    @dt_s.setter
+    def dt_s(self, dt_s: float) -> None:
+        if not dt_s > 0:
+            raise LabError(f"dt_s must be > 0 s, got {dt_s}")
+        self._dt_s, self._law = dt_s, None
 
     def reset(self) -> None:
         """Zero the integrator and the derivative filter; forget the previous sample."""
         n = self.n_joints
         self._integral = [0.0] * n
         self._derivative = [0.0] * n
-        self._previous_x: list[float] | None = None
+        self._previous_x = [0.0] * n  # x of the previous sample, once there is one
+        self._has_previous = False
+        self._zeros = [0.0] * n
+        self._outputs = [0.0] * (4 * n)  # u, P, I, D of each joint: copied into the command
 
     @property
     def integral_nm(self) -> np.ndarray:
@@ -129,66 +181,67 @@ class Pid:
     ) -> Command:
         """One PID update; ``feedforward_nm`` is added before saturation (e.g. gravity).
 
-        The joints are independent loops, computed in plain floats: for the few joints of an
-        arm this is several times faster than numpy on tiny arrays, and it runs 1000×/s.
+        The joints are independent loops, computed in plain floats with the constants worked
+        out once per change of gains or options: for the few joints of an arm this is several
+        times faster than numpy on tiny arrays, and it runs 1000×/s.
         """
-        gains, options, h = self.gains, self.options, self.dt_s
-        kp, ki, kd = gains.kp, gains.ki, gains.kd
-        limit = options.output_limit_nm
-        alpha = derivative_filter_alpha(h, options.derivative_cutoff_hz)
-        on_measurement = options.derivative_on_measurement
+        law = self._law or self._new_law()
+        kp, ki_h, kd, alpha, limit, on_measurement, anti_windup, back_gain = law
+        h, n = self._dt_s, self.n_joints
         q = observation.q.tolist()
         q_ref = observation.q_ref.tolist()
-        ff = (
-            [0.0] * self.n_joints if feedforward_nm is None else np.asarray(feedforward_nm).tolist()
-        )
-        previous = self._previous_x
-        xs: list[float] = []
-        tau, p_terms, i_terms, d_terms = [], [], [], []
-        for j in range(self.n_joints):
+        ff = self._zeros if feedforward_nm is None else np.asarray(feedforward_nm).tolist()
+        previous, integral, derivative = self._previous_x, self._integral, self._derivative
+        has_previous, out = self._has_previous, self._outputs
+        for j in range(n):
             error = q_ref[j] - q[j]
             x = -q[j] if on_measurement else error
-            xs.append(x)
-            if previous is not None:
-                raw = (x - previous[j]) / h
-                self._derivative[j] += alpha * (raw - self._derivative[j])
+            if has_previous:
+                derivative[j] += alpha * ((x - previous[j]) / h - derivative[j])
+            previous[j] = x
             p = kp * error
-            d = kd * self._derivative[j]
-            candidate = self._integral[j] + ki * h * error
-            unsaturated = p + candidate + d + ff[j]
-            u = unsaturated if limit is None else min(max(unsaturated, -limit), limit)
-            self._integral[j] = self._anti_windup(
-                self._integral[j], candidate, error, unsaturated - u
-            )
-            tau.append(u)
-            p_terms.append(p)
-            i_terms.append(self._integral[j])
-            d_terms.append(d)
-        self._previous_x = xs
-        # One array for everything, handed out as rows (views of a fresh array, never reused):
-        # numpy calls dominate the cost of this function at 1 kHz.
+            d = kd * derivative[j]
+            i = integral[j] + ki_h * error  # the candidate, kept unless anti-windup acts
+            unsaturated = p + i + d + ff[j]
+            # sat(u) without min()/max(), which cost several times more than two comparisons.
+            u = -limit if unsaturated < -limit else (limit if unsaturated > limit else unsaturated)
+            if u != unsaturated and anti_windup != "none":
+                excess = unsaturated - u
+                if anti_windup == "back_calculation":
+                    i -= back_gain * excess
+                elif (error > 0) == (excess > 0):  # clamping: the error drives further in
+                    i = integral[j]
+            integral[j] = i
+            out[j], out[n + j], out[2 * n + j], out[3 * n + j] = u, p, i, d
+        self._has_previous = True
+        # One fresh array for everything, handed out as rows (views, never reused): numpy
+        # calls dominate the cost of this function at 1 kHz.
         if feedforward_nm is None:
-            rows = np.array((tau, p_terms, i_terms, d_terms))
-            return Command(tau=rows[0], terms={"p": rows[1], "i": rows[2], "d": rows[3]})
-        rows = np.array((tau, p_terms, i_terms, d_terms, ff))
-        return Command(
-            tau=rows[0], terms={"p": rows[1], "i": rows[2], "d": rows[3], "gravity": rows[4]}
-        )
+            rows = np.array(out).reshape(4, n)
+            return _command(rows[0], {"p": rows[1], "i": rows[2], "d": rows[3]})
+        rows = np.array(out + ff).reshape(5, n)
+        return _command(rows[0], {"p": rows[1], "i": rows[2], "d": rows[3], "gravity": rows[4]})
 
-    def _anti_windup(self, integral: float, candidate: float, error: float, excess: float) -> float:
-        """The next integrator state, given the saturation ``excess`` = u − sat(u) [N·m]."""
-        mode = self.options.anti_windup
-        if mode == "none" or excess == 0.0 or self.gains.ki == 0.0:
-            return candidate
-        if mode == "clamping":
-            driving_further = (error > 0) == (excess > 0)
-            return integral if driving_further else candidate
-        return candidate - self.dt_s / self._tracking_time_s() * excess
+    def _new_law(self) -> _Law:
+        """Work out (and keep) the constants of the current gains, options and period."""
+        gains, options, h = self._gains, self._options, self._dt_s
+        anti_windup = "none" if gains.ki == 0.0 else options.anti_windup
+        self._law = _Law(
+            kp=gains.kp,
+            ki_h=gains.ki * h,
+            kd=gains.kd,
+            alpha=derivative_filter_alpha(h, options.derivative_cutoff_hz),
+            limit=math.inf if options.output_limit_nm is None else options.output_limit_nm,
+            on_measurement=options.derivative_on_measurement,
+            anti_windup=anti_windup,
+            back_calculation_gain=h / self._tracking_time_s(),
+        )
+        return self._law
 
     def _tracking_time_s(self) -> float:
-        if self.options.tracking_time_s is not None:
-            return self.options.tracking_time_s
-        kp, ki, kd = self.gains.kp, self.gains.ki, self.gains.kd
+        if self._options.tracking_time_s is not None:
+            return self._options.tracking_time_s
+        kp, ki, kd = self._gains.kp, self._gains.ki, self._gains.kd
         ti = kp / ki if ki > 0 and kp > 0 else 1.0
         td = kd / kp if kp > 0 else 0.0
         return math.sqrt(ti * td) if td > 0 else ti
