@@ -12,7 +12,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lab.analysis.step_metrics import step_metrics
-from lab.controllers.base import Observation
 from lab.controllers.state_feedback import EstimateHistory, ObserverStateFeedback
 from lab.lesson import step_metric_fields
 from lab.linearization import LinearModel, linearize
@@ -40,7 +39,7 @@ MODEL_FILE = "joint.xml"
 STEP_TIME_S = 0.2
 #: The torque noise is measured over the last this long of a run [s] (the step has settled).
 QUIET_WINDOW_S = 1.0
-#: Estimates the live controller keeps (10 s at 1 kHz); a headless run replays its own.
+#: Estimates the live controller keeps (10 s at 1 kHz); a run's are recorded in its trace.
 LIVE_HISTORY_LENGTH = 10_000
 
 
@@ -319,14 +318,11 @@ def linear_prediction(plan: Design, params: Params, t_s: FloatArray) -> Predicti
     )
 
 
-def replay_observer(plan: Design, params: Params, trace: Trace) -> EstimateHistory:
-    """The observer's estimates during a run: the recorded measurements fed through an identical
-    controller (it is deterministic, so it commands the recorded torques again)."""
-    controller = controller_of(plan, params, history_length=len(trace))
-    no_velocity = np.zeros(1)
-    for t, q, qd, q_ref in zip(trace.t_s, trace.q_measured, trace.qd, trace.q_ref, strict=True):
-        controller.compute(Observation(float(t), q, qd, q_ref, no_velocity))
-    return controller.history()
+def recorded_estimate(trace: Trace) -> EstimateHistory:
+    """The observer's estimates during a run, as the simulation recorded them: the controller's
+    signals ``q_hat`` and ``qd_hat``, one row per control period."""
+    x_hat = np.hstack([trace.signals["q_hat"], trace.signals["qd_hat"]])
+    return EstimateHistory(trace.t_s, x_hat)
 
 
 def predicted_settling_time_s(params: Params, poles: ComplexArray) -> float:
@@ -352,7 +348,7 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     plan = design(load_model(MODEL_FILE), params)
     trace = result.trace
     prediction = linear_prediction(plan, params, trace.t_s)
-    history = replay_observer(plan, params, trace)
+    history = recorded_estimate(trace)
     Phi, _ = plan.plant.discrete_matrices(plan.dt_s)
     observer_z = np.linalg.eigvals(Phi - plan.L @ plan.plant.C).astype(complex)
     after = trace.t_s >= STEP_TIME_S

@@ -24,7 +24,7 @@ from lessons._pole_placement_model import (
     Prediction,
     design,
     linear_prediction,
-    replay_observer,
+    recorded_estimate,
 )
 
 # -- report ----------------------------------------------------------------------------------------
@@ -39,7 +39,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     params, metrics, trace = run.params, run.metrics, run.result.trace
     plan = design(load_model(MODEL_FILE), params)
     prediction = linear_prediction(plan, params, trace.t_s)
-    history = replay_observer(plan, params, trace)
+    history = recorded_estimate(trace)
     left, right = figure.subfigures(1, 2, squeeze=False, width_ratios=(1.35, 1.0))[0]
     angle_axes, torque_axes = left.subplots(2, 1, sharex=True)
     _draw_angle(angle_axes, trace, prediction, history)

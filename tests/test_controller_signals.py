@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -13,8 +14,11 @@ import pytest
 
 from lab.controllers import Command, Observation, Pid, PidGains, Signal, declared_signals
 from lab.controllers.base import SignalValue
+from lab.controllers.state_feedback import ObserverStateFeedback
 from lab.errors import LabError
+from lab.linearization import linearize
 from lab.sim import Simulation, SimulationConfig, StepReference, load_model
+from lab.state_feedback import discrete_poles, observer_gain, place_poles, reference_gain
 
 H = 0.001  # control period at 1 kHz [s]
 
@@ -209,3 +213,25 @@ def test_a_signal_that_changes_size_later_is_a_lab_error_when_recorded() -> None
     simulation = simulation_of(controller)
     with pytest.raises(LabError, match="changed size during the run"):
         simulation.run(0.01)
+
+
+# -- the observer ----------------------------------------------------------------------------------
+
+
+def test_the_observer_records_its_estimate_as_q_hat_and_qd_hat() -> None:
+    model = load_model("joint.xml")
+    plant = linearize(model, 1.0)
+    K = place_poles(plant.A, plant.B, [-8.0, -9.0]).K
+    Phi, _ = plant.discrete_matrices(H)
+    L = observer_gain(Phi, plant.C, discrete_poles(np.array([-30.0, -35.0]), H), domain="discrete")
+    controller = ObserverStateFeedback(plant, K, L, reference_gain(plant.A, plant.B, plant.C, K), H)
+    reference = StepReference(np.array([1.0]), np.array([1.1]), 0.05)
+    simulation = Simulation(model, controller, reference, initial_q_rad=1.05)
+    trace = simulation.run(0.3).trace
+    history = controller.history()
+    assert [signal.unit for signal in simulation.signal_specs] == ["rad", "rad/s"]
+    np.testing.assert_array_equal(trace.signals["q_hat"], history.x_hat[:, :1])
+    np.testing.assert_array_equal(trace.signals["qd_hat"], history.x_hat[:, 1:])
+    np.testing.assert_array_equal(simulation.latest_signals["q_hat"], controller.estimate[:1])
+    assert abs(trace.signals["q_hat"][-1, 0] - trace.q[-1, 0]) < 1e-3, "and it converged"
+    assert not math.isnan(float(trace.signals["qd_hat"][-1, 0]))

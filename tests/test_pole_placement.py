@@ -19,20 +19,24 @@ from scipy.optimize import brentq
 from scipy.signal import lsim
 
 from lab.cli import main
-from lab.controllers.state_feedback import ObserverStateFeedback
+from lab.controllers.base import Observation
+from lab.controllers.state_feedback import EstimateHistory, ObserverStateFeedback
 from lab.lesson import LessonRun, run_lesson
 from lab.linearization import linearize
 from lab.parameters import param_specs
 from lab.plots.render import figure_to_rgb, new_figure
 from lab.sim import load_model
+from lab.sim.trace import Trace
 from lessons import LESSONS
 from lessons._pole_placement_model import (
     STEP_TIME_S,
+    Design,
     Metrics,
     Params,
+    controller_of,
     design,
     linear_prediction,
-    replay_observer,
+    recorded_estimate,
 )
 from lessons.pole_placement import LESSON
 
@@ -200,7 +204,7 @@ def test_the_estimate_converges_from_a_wrong_start_to_within_the_encoder_noise(
     params = dataclasses.replace(Params(), start_offset_rad=offset, noise_std_rad=sigma)
     lesson_run = run_lesson(LESSON, params, duration_s=1.5)
     trace = lesson_run.result.trace
-    history = replay_observer(design(model, params), params, trace)
+    history = recorded_estimate(trace)
     error = history.x_hat - np.hstack([trace.q, trace.qd])
     assert abs(error[0, 0] + offset) < 1e-12, f"the estimate starts at q0, {offset} rad off"
     late = trace.t_s >= 0.5
@@ -213,16 +217,34 @@ def test_the_estimate_converges_from_a_wrong_start_to_within_the_encoder_noise(
     )
 
 
-def test_the_replayed_observer_is_the_live_controllers_observer(model: mujoco.MjModel) -> None:
+def replay_observer(plan: Design, params: Params, trace: Trace) -> EstimateHistory:
+    """The observer's estimates during a run, recomputed: the recorded measurements fed through
+    an identical controller (it is deterministic, so it commands the recorded torques again)."""
+    controller = controller_of(plan, params, history_length=len(trace))
+    no_velocity = np.zeros(1)
+    for t, q, qd, q_ref in zip(trace.t_s, trace.q_measured, trace.qd, trace.q_ref, strict=True):
+        controller.compute(Observation(float(t), q, qd, q_ref, no_velocity))
+    return controller.history()
+
+
+def test_the_recorded_estimate_is_the_live_controllers_and_what_a_replay_gives(
+    model: mujoco.MjModel,
+) -> None:
     params = dataclasses.replace(Params(), start_offset_rad=0.05, noise_std_rad=0.003)
     simulation = LESSON.build_simulation(model, params)
     trace = simulation.run(1.0).trace
     controller = simulation.controller
     assert isinstance(controller, ObserverStateFeedback)
-    live, replayed = controller.history(), replay_observer(design(model, params), params, trace)
-    assert np.array_equal(live.x_hat, replayed.x_hat), (
-        "the lesson's metrics replay the recorded measurements: they must give the live "
-        "controller's estimates exactly"
+    live, recorded = controller.history(), recorded_estimate(trace)
+    replayed = replay_observer(design(model, params), params, trace)
+    assert np.array_equal(recorded.t_s, trace.t_s) and np.array_equal(live.t_s, trace.t_s)
+    assert np.array_equal(live.x_hat, recorded.x_hat), (
+        "the lesson's metrics read the estimate the simulation recorded: it must be the live "
+        "controller's estimate exactly"
+    )
+    assert np.array_equal(replayed.x_hat, recorded.x_hat), (
+        "feeding the recorded measurements through an identical observer must give the "
+        "recorded estimates exactly"
     )
 
 

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lab.controllers.base import Command, Observation
+from lab.controllers.base import Command, Observation, Signal
 from lab.linearization import LinearModel
 from lab.state_feedback import DesignError, as_vector, shaped_matrix
 
@@ -91,6 +91,9 @@ class ObserverStateFeedback:
     starts at the operating point. The observer ignores the measured q̇; ``use_true_state``
     feeds the measured [q, q̇] to K instead (the observer still runs, for comparison).
 
+    Each command carries the estimate used at that instant as the signals ``q_hat`` [rad] and
+    ``qd_hat`` [rad/s], shape (n,) each (see :attr:`signals`): the simulation records them.
+
     Args:
         plant: The linear model (``output="position"``). K: shape (m, 2n). L: shape (2n, n).
         reference_gain: N̄, shape (m, n). dt_s: Control period [s], a whole number of model
@@ -124,6 +127,12 @@ class ObserverStateFeedback:
         self.q0, self.tau0, self._x0 = plant.q0[:n], plant.tau0, plant.x0
         self.dt_s = dt_s
         self.use_true_state = use_true_state
+        self._n = n
+        #: The estimate, recorded every control period by the simulation.
+        self.signals = (
+            Signal("q_hat", "rad", n, "the observer's estimate of the joint angles"),
+            Signal("qd_hat", "rad/s", n, "the observer's estimate of the joint velocities"),
+        )
         self._history: collections.deque[tuple[float, FloatArray]]
         self._history = collections.deque(maxlen=history_length)
         self.reset()
@@ -159,7 +168,8 @@ class ObserverStateFeedback:
         innovation = dy - self._C @ dx_hat
         self._dx_hat = self._Phi @ dx_hat + self._Gamma @ du + self.L @ innovation
         terms = {"tau0": self.tau0, "feedback": feedback, "reference": reference}
-        return Command(self.tau0 + du, terms)
+        x_hat, n = self._x0 + dx_hat, self._n
+        return Command(self.tau0 + du, terms, {"q_hat": x_hat[:n], "qd_hat": x_hat[n:]})
 
 
 # -- validation ------------------------------------------------------------------------------------
