@@ -39,6 +39,7 @@ JOINT_XML = REPO / "assets" / "joint.xml"
 
 # Targets.
 RTF_TARGET = 50.0
+STEP_RATIO_TARGET = 4.0  # one pid_terms control step ÷ one raw mj_step (issue #12)
 LATENCY_P95_TARGET_S = 0.150
 SCENE_RATE_TARGET_HZ = 30.0
 REAL_TIME_TARGET = 0.99  # simulated seconds per wall second, every session
@@ -88,6 +89,14 @@ class Summary:
 # -- benchmark 1: headless real-time factor ---------------------------------------------------
 
 
+def openblas_settings() -> str:
+    """Which of the OpenBLAS variables that change small linear algebra's speed are set."""
+    return ", ".join(
+        f"{name}={os.environ[name]}" if name in os.environ else f"{name} unset"
+        for name in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+    )
+
+
 def bench_headless(summary: Summary, rounds: int = 25, duration_s: float | None = None) -> None:
     import mujoco
 
@@ -96,80 +105,144 @@ def bench_headless(summary: Summary, rounds: int = 25, duration_s: float | None 
 
     duration = duration_s if duration_s is not None else LESSON.duration_s
     section(f"1. Headless real-time factor: pid_terms at 1 kHz control, {duration:g} s runs")
+    print(f"  environment: {openblas_settings()} (left as found)")
     raw_model = mujoco.MjModel.from_xml_path(str(JOINT_XML))
     raw_data = mujoco.MjData(raw_model)
-    raw_steps = 30_000
-    plain, gravity, raw_rate, ratio_plain, ratio_gravity = [], [], [], [], []
-    steps_per_run = round(duration / float(raw_model.opt.timestep))
+    raw_steps = round(duration / float(raw_model.opt.timestep))
+    model = LESSON.load_model()
+    cases = {
+        "Params()": Params(),
+        "Params(gravity_compensation=True)": Params(gravity_compensation=True),
+    }
+    rtf: dict[str, list[float]] = {name: [] for name in cases}
+    step_ratio: dict[str, list[float]] = {name: [] for name in cases}
+    run_ratio: dict[str, list[float]] = {name: [] for name in cases}
+    cpu_ratio: dict[str, list[float]] = {name: [] for name in cases}
+    raw_rate: list[float] = []
 
-    def time_lesson(params: Any) -> float:
+    def time_run_lesson(params: Any) -> float:
+        """Wall time of a whole graded run: load, build, simulate, measure [s]."""
         t0 = time.perf_counter()
         run = run_lesson(LESSON, params, duration_s=duration)
         wall = time.perf_counter() - t0
         assert not run.diverged
         return wall
 
-    time_lesson(Params())  # warm-up (imports, caches)
-    time_lesson(Params(gravity_compensation=True))
-    for _ in range(rounds):
+    def time_step(params: Any) -> tuple[float, float, int]:
+        """Wall and CPU time of the control steps alone (Simulation.run, built beforehand) [s],
+        and how many steps ran."""
+        simulation = LESSON.build_simulation(model, params)
+        t0, c0 = time.perf_counter(), time.process_time()
+        result = simulation.run(duration)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        assert not result.diverged
+        return wall, cpu, len(result.trace)
+
+    def raw_step_s() -> tuple[float, float]:
+        """Wall and CPU time of one raw mj_step [s], over as many steps as a lesson run."""
         mujoco.mj_resetData(raw_model, raw_data)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(raw_steps):
             mujoco.mj_step(raw_model, raw_data)
-        rate = raw_steps / (time.perf_counter() - t0)
-        raw_rate.append(rate)
-        wall_p = time_lesson(Params())
-        wall_g = time_lesson(Params(gravity_compensation=True))
-        plain.append(duration / wall_p)
-        gravity.append(duration / wall_g)
-        # How many raw mj_steps one lesson control step costs, measured in the same round.
-        ratio_plain.append(rate * wall_p / steps_per_run)
-        ratio_gravity.append(rate * wall_g / steps_per_run)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return wall / raw_steps, cpu / raw_steps
+
+    for params in cases.values():  # warm-up (imports, caches)
+        time_run_lesson(params)
+        time_step(params)
+    for _ in range(rounds):
+        for name, params in cases.items():
+            # How many raw mj_steps one lesson control step costs, the raw step timed just
+            # before and after the lesson's (one control period of pid_terms is one MuJoCo step
+            # of joint.xml): the ratio holds on a shared machine whose speed drifts.
+            wall_before, cpu_before = raw_step_s()
+            wall, cpu, steps = time_step(params)
+            wall_after, cpu_after = raw_step_s()
+            raw_s = (wall_before + wall_after) / 2
+            raw_rate.append(1.0 / raw_s)
+            step_ratio[name].append(wall / steps / raw_s)
+            cpu_ratio[name].append(cpu / steps / ((cpu_before + cpu_after) / 2))
+            wall = time_run_lesson(params)
+            rtf[name].append(duration / wall)
+            run_ratio[name].append(wall / steps / raw_s)
 
     def x(value: float) -> str:
         return f"{value:.0f}×"
 
-    print(f"{rounds} rounds; each round times raw mj_step, then both lesson runs (interleaved).")
+    def x1(value: float) -> str:
+        return f"{value:.1f}×"
+
+    print(
+        f"{rounds} rounds; each times, per case, raw mj_step, the steps, raw mj_step, run_lesson."
+    )
     print(
         f"  raw mujoco.mj_step on assets/joint.xml: median {med(raw_rate) / 1000:.0f} k steps/s"
         f" ({1e6 / med(raw_rate):.1f} µs), {spread(raw_rate, lambda v: f'{v / 1000:.0f} k')}"
     )
-    for name, rtf, ratio in (
-        ("Params()", plain, ratio_plain),
-        ("Params(gravity_compensation=True)", gravity, ratio_gravity),
-    ):
-        print(f"  run_lesson(LESSON, {name}, duration_s={duration:g}):")
-        print(f"    real-time factor: median {x(med(rtf))}, {spread(rtf, x)}, min {x(min(rtf))}")
+    for name in cases:
+        ratio = step_ratio[name]
+        print(f"  {name}:")
         print(
-            f"    wall per run: median {ms(duration / med(rtf))}; per control step "
-            f"{1e6 / (med(rtf) * 1000):.1f} µs = {med(ratio):.1f}× a raw mj_step "
-            f"(same-round ratio, {spread(ratio, lambda v: f'{v:.1f}')})"
+            f"    one control step (Simulation.step): median {x1(med(ratio))} a raw mj_step, "
+            f"{spread(ratio, x1)} (each round's ratio to the raw step timed around it; "
+            f"{1e6 * med(ratio) / med(raw_rate):.1f} µs); target ≤ {STEP_RATIO_TARGET:g}×"
         )
+        print(
+            f"    the same in CPU time (time.process_time, blind to waiting for a core): median "
+            f"{x1(med(cpu_ratio[name]))}, {spread(cpu_ratio[name], x1)}"
+        )
+        print(
+            f"    run_lesson (load, build, steps, measure): real-time factor median "
+            f"{x(med(rtf[name]))}, {spread(rtf[name], x)}, min {x(min(rtf[name]))}; per step "
+            f"{x1(med(run_ratio[name]))} a raw mj_step ({spread(run_ratio[name], x1)})"
+        )
+    plain, gravity = "Params()", "Params(gravity_compensation=True)"
+    summary.add(
+        "1. pid_terms step / raw mj_step",
+        x1(med(step_ratio[plain])),
+        spread(step_ratio[plain], x1),
+        f"≤ {STEP_RATIO_TARGET:g}×",
+        med(step_ratio[plain]) <= STEP_RATIO_TARGET,
+    )
+    summary.add(
+        "1. ... in CPU time (context)",
+        x1(med(cpu_ratio[plain])),
+        spread(cpu_ratio[plain], x1),
+        "—",
+        None,
+    )
+    summary.add(
+        "1. ... with gravity compensation",
+        x1(med(step_ratio[gravity])),
+        spread(step_ratio[gravity], x1),
+        "—",
+        None,
+    )
     summary.add(
         "1. RTF pid_terms (run_lesson, 3 s)",
-        x(med(plain)),
-        spread(plain, x),
+        x(med(rtf[plain])),
+        spread(rtf[plain], x),
         f"≥ {RTF_TARGET:.0f}×",
-        med(plain) >= RTF_TARGET,
+        med(rtf[plain]) >= RTF_TARGET,
     )
     summary.add(
         "1. RTF pid_terms, gravity comp.",
-        x(med(gravity)),
-        spread(gravity, x),
+        x(med(rtf[gravity])),
+        spread(rtf[gravity], x),
         f"≥ {RTF_TARGET:.0f}×",
-        med(gravity) >= RTF_TARGET,
+        med(rtf[gravity]) >= RTF_TARGET,
+    )
+    summary.add(
+        "1. run_lesson per step / raw mj_step",
+        x1(med(run_ratio[plain])),
+        spread(run_ratio[plain], x1),
+        "—",
+        None,
     )
     summary.add(
         "1. raw mj_step joint.xml (context)",
         f"{med(raw_rate) / 1000:.0f} k/s",
         spread(raw_rate, lambda v: f"{v / 1000:.0f} k"),
-        "—",
-        None,
-    )
-    summary.add(
-        "1. lesson step cost / raw mj_step",
-        f"{med(ratio_plain):.1f}×",
-        spread(ratio_plain, lambda v: f"{v:.1f}×"),
         "—",
         None,
     )
