@@ -12,7 +12,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from lab.controllers import Command, Observation, Pid, PidGains, Signal, declared_signals
+from lab.controllers import (
+    Command,
+    Observation,
+    Pid,
+    PidGains,
+    Signal,
+    Terms,
+    declared_signals,
+)
 from lab.controllers.base import SignalValue
 from lab.controllers.state_feedback import ObserverStateFeedback
 from lab.errors import LabError
@@ -89,6 +97,34 @@ def test_two_signals_of_one_name_are_a_clear_error() -> None:
     twice = Counting(signals=(Signal("error", "rad"), Signal("error", "rad/s")))
     with pytest.raises(LabError, match=r"declares the signal\(s\) \['error'\] twice"):
         declared_signals(twice)
+
+
+# -- terms kept as floats --------------------------------------------------------------------------
+
+
+def test_terms_kept_as_floats_read_like_a_dict_of_arrays() -> None:
+    terms = Terms(("p", "d"), [1.0, 2.0, 3.0, 4.0], 2)
+    assert list(terms) == ["p", "d"] and len(terms) == 2
+    np.testing.assert_array_equal(terms["p"], [1.0, 2.0])
+    np.testing.assert_array_equal(terms["d"], [3.0, 4.0])
+    assert {**terms}.keys() == {"p", "d"}
+    with pytest.raises(KeyError):
+        terms["i"]
+
+
+def test_a_pid_commands_terms_as_floats_and_they_are_recorded_as_such() -> None:
+    pid = Pid(PidGains(kp=20.0, ki=5.0, kd=1.0), H)
+    simulation = Simulation(
+        load_model("joint.xml"), pid, StepReference(np.array([0.0]), np.array([1.0]), 0.01)
+    )
+    trace = simulation.run(0.05).trace
+    command = Pid(PidGains(kp=20.0, ki=5.0, kd=1.0), H).compute(
+        Observation(0.0, np.array([0.25]), np.zeros(1), np.array([1.0]), np.zeros(1))
+    )
+    assert isinstance(command.terms, Terms)
+    assert command.terms["p"][0] == 20.0 * 0.75
+    total = trace.terms["p"] + trace.terms["i"] + trace.terms["d"]
+    np.testing.assert_allclose(total, trace.tau_command, rtol=1e-12, atol=1e-12)
 
 
 # -- recording -------------------------------------------------------------------------------------

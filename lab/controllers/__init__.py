@@ -1,7 +1,14 @@
 """Controllers: pure, discrete-time, called once per control period."""
 
 from lab.controllers.admittance import AdmittanceController
-from lab.controllers.base import Command, Controller, Observation, Signal, declared_signals
+from lab.controllers.base import (
+    Command,
+    Controller,
+    Observation,
+    Signal,
+    Terms,
+    declared_signals,
+)
 from lab.controllers.gravity import GravityCompensatedPid, GravityModel, OperatingPointPid
 from lab.controllers.impedance import CartesianImpedance, ImpedanceController
 from lab.controllers.pid import AntiWindup, Pid, PidGains, PidOptions
@@ -21,5 +28,6 @@ __all__ = [
     "PidGains",
     "PidOptions",
     "Signal",
+    "Terms",
     "declared_signals",
 ]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol, TypeAlias
 
@@ -64,6 +64,41 @@ class Signal:
             raise LabError(
                 f"signal {self.name!r}: size must be a whole number >= 1, got {self.size}"
             )
+
+
+class Terms(Mapping[str, np.ndarray]):
+    """Named contributions to a command kept as plain floats (name → array of n values).
+
+    A dict of numpy arrays costs a controller running 1000×/s more than its arithmetic, and
+    the simulation records floats: a controller may return this instead, and each array is
+    built only when a term is looked up.
+
+    Args:
+        names: The terms' names, in order.
+        floats: Their values, term after term: ``names[k]`` is ``floats[k * n : (k + 1) * n]``.
+        n: Values per term (the number of joints).
+    """
+
+    __slots__ = ("names", "floats", "n")
+
+    def __init__(self, names: tuple[str, ...], floats: list[float], n: int) -> None:
+        self.names, self.floats, self.n = names, floats, n
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            k = self.names.index(name)
+        except ValueError:
+            raise KeyError(name) from None
+        return np.array(self.floats[k * self.n : (k + 1) * self.n])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __repr__(self) -> str:
+        return f"Terms({dict(self.items())!r})"
 
 
 class Command(NamedTuple):

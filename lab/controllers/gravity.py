@@ -29,12 +29,13 @@ class GravityModel:
     def __init__(self, model: mujoco.MjModel) -> None:
         self._model = copy.deepcopy(model)
         self._data = mujoco.MjData(self._model)
+        self._qpos = self._data.qpos  # a view, cached: MjData's attributes cost ~1 µs each
         self._torque = np.zeros(self._model.nv)
 
     def torque(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque g(q) [N·m], shape (nv,) — the torque that holds the arm still at q."""
         data = self._data
-        data.qpos[:] = q
+        self._qpos[:] = q
         # Recursive Newton–Euler at q̇ = 0, q̈ = 0 is exactly g(q); only the position stages are
         # needed (the private data's velocities are never set, so they stay zero): ~2× cheaper
         # than a full mj_fwdPosition + mj_fwdVelocity, and this runs 1000×/s.

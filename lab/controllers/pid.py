@@ -27,18 +27,18 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from lab.controllers.base import Command, Observation
+from lab.controllers.base import Command, Observation, Terms
 from lab.errors import LabError
 
 AntiWindup = Literal["none", "clamping", "back_calculation"]
 
 
 _NO_SIGNALS: dict[str, float] = {}
-
-
-def _command(tau: np.ndarray, terms: dict[str, np.ndarray]) -> Command:
-    """``Command(tau, terms)`` without NamedTuple's Python-level ``__new__`` (built 1000×/s)."""
-    return tuple.__new__(Command, (tau, terms, _NO_SIGNALS))
+#: Builds a Command without NamedTuple's Python-level ``__new__`` (one is built 1000×/s).
+_new_command = tuple.__new__
+#: The names of the PID's terms, without and with a feedforward.
+_PID_TERMS = ("p", "i", "d")
+_PID_GRAVITY_TERMS = ("p", "i", "d", "gravity")
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,6 @@ class Pid:
         self._previous_x = [0.0] * n  # x of the previous sample, once there is one
         self._has_previous = False
         self._zeros = [0.0] * n
-        self._outputs = [0.0] * (4 * n)  # u, P, I, D of each joint: copied into the command
 
     @property
     def integral_nm(self) -> np.ndarray:
@@ -192,7 +191,9 @@ class Pid:
         q_ref = observation.q_ref.tolist()
         ff = self._zeros if feedforward_nm is None else np.asarray(feedforward_nm).tolist()
         previous, integral, derivative = self._previous_x, self._integral, self._derivative
-        has_previous, out = self._has_previous, self._outputs
+        has_previous = self._has_previous
+        tau = [0.0] * n
+        terms = [0.0] * (3 * n)  # P, I, D of each joint, term after term (as Terms keeps them)
         for j in range(n):
             error = q_ref[j] - q[j]
             x = -q[j] if on_measurement else error
@@ -212,15 +213,15 @@ class Pid:
                 elif (error > 0) == (excess > 0):  # clamping: the error drives further in
                     i = integral[j]
             integral[j] = i
-            out[j], out[n + j], out[2 * n + j], out[3 * n + j] = u, p, i, d
+            tau[j], terms[j], terms[n + j], terms[2 * n + j] = u, p, i, d
         self._has_previous = True
-        # One fresh array for everything, handed out as rows (views, never reused): numpy
-        # calls dominate the cost of this function at 1 kHz.
+        # The terms stay floats (Terms builds an array only when one is looked up): numpy
+        # calls would dominate the cost of this function at 1 kHz.
         if feedforward_nm is None:
-            rows = np.array(out).reshape(4, n)
-            return _command(rows[0], {"p": rows[1], "i": rows[2], "d": rows[3]})
-        rows = np.array(out + ff).reshape(5, n)
-        return _command(rows[0], {"p": rows[1], "i": rows[2], "d": rows[3], "gravity": rows[4]})
+            named = Terms(_PID_TERMS, terms, n)
+        else:
+            named = Terms(_PID_GRAVITY_TERMS, terms + ff, n)
+        return _new_command(Command, (np.array(tau), named, _NO_SIGNALS))
 
     def _new_law(self) -> _Law:
         """Work out (and keep) the constants of the current gains, options and period."""

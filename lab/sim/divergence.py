@@ -18,6 +18,9 @@ _FATAL_WARNINGS = {
 }
 
 
+_INFINITY = math.inf
+
+
 @dataclass(frozen=True)
 class Divergence:
     """Why and when a simulation was stopped.
@@ -94,7 +97,7 @@ def check_state(
             the simulation reads them only every few control periods).
     """
     bound = limits.max_abs_error_rad
-    if bound < math.inf:
+    if bound < _INFINITY:
         for q, q_ref in zip(q_rad, q_ref_rad, strict=True):
             if abs(q - q_ref) > bound:
                 return check_tracking_error(q_rad, q_ref_rad, expected_time_s, limits)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import collections
 import copy
+import functools
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -114,6 +115,14 @@ class _BlockNoise:
         sample = self._block[self._index]
         self._index += 1
         return sample
+
+
+def _reader(buffer: np.ndarray, index: slice | np.ndarray) -> Callable[[], np.ndarray]:
+    """A function returning a fresh copy of ``buffer[index]``: for a slice the ``copy`` method of
+    a view cached once (one numpy call a read), else fancy indexing (which copies)."""
+    if isinstance(index, slice):
+        return buffer[index].copy
+    return functools.partial(buffer.__getitem__, index)
 
 
 def _as_index(addresses: np.ndarray) -> slice | np.ndarray:
@@ -254,6 +263,7 @@ class Simulation:
             else np.minimum(hardware, config.torque_limit_nm)
         )
         self._torque_limit_nm = limit
+        self._limits = config.limits
         self._torque_limit_list = [float(value) for value in limit]
         if hasattr(self, "_measurements"):
             self._resize_delay_line()
@@ -368,6 +378,8 @@ class Simulation:
         mujoco.mj_resetData(self.model, self.data)
         # Views into MjData's fixed buffers, cached: each attribute access costs ~1 µs.
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._read_q = _reader(self._qpos, self._qpos_index)
+        self._read_qd = _reader(self._qvel, self._dof_index)
         self.model.body_mass[:] = self._nominal_body_mass
         self.data.qpos[self._qpos_index] = self.initial_q_rad
         mujoco.mj_forward(self.model, self.data)
@@ -406,8 +418,7 @@ class Simulation:
         """
         data = self.data
         t = data.time
-        q_true = self._qpos[self._qpos_index].copy()
-        qd_true = self._qvel[self._dof_index].copy()
+        q_true, qd_true = self._read_q(), self._read_qd()
         sensors_true = data.sensordata.copy() if self.n_sensors else self._no_sensors
         if self._exact_measurement:
             q_measured, qd_measured, sensors_measured = q_true, qd_true, sensors_true
@@ -465,8 +476,8 @@ class Simulation:
             data.time,
             qpos,
             self._qvel.tolist(),
-            self._config.limits,
-            qpos if self._all_qpos_actuated else self._qpos[self._qpos_index].tolist(),
+            self._limits,
+            qpos if self._all_qpos_actuated else self._read_q().tolist(),
             q_ref_values,
             data.warning.number.tolist() if self._steps_done % _WARNING_CHECK_PERIOD == 0 else None,
         )

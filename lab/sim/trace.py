@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lab.controllers.base import Signal, SignalValue
+from lab.controllers.base import Signal, SignalValue, Terms
 from lab.errors import LabError
 
 
@@ -111,11 +111,15 @@ class _Segment:
     rows: int = 0
 
 
+#: Rows packed into one numpy block.
+_BLOCK_ROWS = 1024
+
+
 class TraceRecorder:
     """Append-only storage for a :class:`Trace`, one row of floats per control period.
 
     A row goes onto a list of Python floats (well under a microsecond, at 1 kHz per session)
-    and every :attr:`BLOCK_ROWS` rows the list is packed into one numpy block, so that a long
+    and every ``_BLOCK_ROWS`` rows the list is packed into one numpy block, so that a long
     run keeps 8 bytes per value and :meth:`trace` only concatenates. A row's columns are the
     fixed fields, then the controller's terms, then its declared signals; when the terms' names
     or the signals change (a controller replaced mid-run) a new segment with its own columns
@@ -124,8 +128,6 @@ class TraceRecorder:
     """
 
     FIELDS = ("q", "q_measured", "q_ref", "qd", "tau", "tau_command", "tau_external")
-    #: Rows packed into one numpy block.
-    BLOCK_ROWS = 1024
 
     def __init__(
         self,
@@ -172,32 +174,34 @@ class TraceRecorder:
             LabError: If the row's size differs from its columns' (a term or a signal changed
                 size since the segment began).
         """
-        pending = self._pending
-        start = len(pending)
+        pending, width, rows = self._pending, self._width, self._pending_rows
         pending += fixed
-        try:  # the common case: the same terms as the last row, each an array of n values
-            for name in self._term_names:
-                pending += terms[name].tolist()
-            if len(terms) != len(self._term_names):
-                raise KeyError("new terms")
+        try:  # the common cases: the same terms as the last row, as Terms or arrays of n values
+            if type(terms) is Terms and terms.names == self._term_names:
+                pending += terms.floats
+            else:
+                for name in self._term_names:
+                    pending += terms[name].tolist()
+                if len(terms) != len(self._term_names):
+                    raise KeyError("new terms")
             for signal in self._signals:
                 value = signals[signal.name]
                 pending += value.tolist() if type(value) is np.ndarray else _floats(value)
         except (KeyError, AttributeError, TypeError):
-            del pending[start:]
+            del pending[rows * width :]
             self._append_slowly(fixed, terms, signals)
             return
-        rows = self._pending_rows = self._pending_rows + 1
-        if len(pending) != rows * self._width:
-            size = len(pending) - start
-            del pending[start:]
-            self._pending_rows -= 1
+        rows += 1
+        if len(pending) != rows * width:
+            size = len(pending) - (rows - 1) * width
+            del pending[(rows - 1) * width :]
             raise LabError(
                 f"a recorded row has {size} values where its columns (terms {list(terms)}, "
-                f"signals {[signal.name for signal in self._signals]}) take {self._width}: "
+                f"signals {[signal.name for signal in self._signals]}) take {width}: "
                 f"a term or a signal changed size during the run"
             )
-        if rows == self.BLOCK_ROWS:
+        self._pending_rows = rows
+        if rows == _BLOCK_ROWS:
             self._pack()
 
     def _append_slowly(
