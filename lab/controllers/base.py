@@ -149,3 +149,34 @@ def declared_signals(controller: object) -> tuple[Signal, ...]:
     if duplicates:
         raise LabError(f"{type(controller).__name__} declares the signal(s) {duplicates} twice")
     return signals
+
+
+def check_signals(
+    controller_name: str, declared: tuple[Signal, ...], signals: Mapping[str, SignalValue]
+) -> None:
+    """Check one period's ``signals`` against the ``declared`` ones.
+
+    Raises:
+        LabError: Naming a signal returned but not declared, one of the wrong size, or one
+            declared but not returned.
+    """
+    specs = {signal.name: signal for signal in declared}
+    for name, value in signals.items():
+        signal = specs.get(name)
+        if signal is None:
+            raise LabError(
+                f"{controller_name} returned the signal {name!r}, which it does not declare "
+                f"(declared: {sorted(specs) or 'none'}): add Signal({name!r}, unit) to its "
+                f"signals"
+            )
+        size = int(np.size(value))
+        if size != signal.size:
+            raise LabError(
+                f"{controller_name} returned {size} value(s) for the signal {name!r}, which it "
+                f"declares of size {signal.size}"
+            )
+    missing = sorted(specs.keys() - signals.keys())
+    if missing:
+        raise LabError(
+            f"{controller_name} declares the signal(s) {missing} but did not return them"
+        )

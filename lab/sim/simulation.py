@@ -30,12 +30,15 @@ from lab.controllers.base import (
     Observation,
     Signal,
     SignalValue,
+    check_signals,
     declared_signals,
 )
 from lab.errors import LabError
-from lab.sim.disturbances import Disturbance, PayloadChange, Push, SiteForce, TorqueStep
+from lab.sim.disturbances import Disturbance, Push, SiteForce, TorqueStep
 from lab.sim.divergence import Divergence, DivergenceLimits, check_state
+from lab.sim.external_forces import ExternalForces
 from lab.sim.mujoco_logging import quiet_mujoco_logging
+from lab.sim.noise import BlockNoise
 from lab.sim.reference import StepReference
 from lab.sim.trace import Trace, TraceRecorder
 
@@ -43,8 +46,6 @@ ProgressCallback = Callable[[float], None]
 
 #: MuJoCo's warning counters are read every this many control periods (reading costs ~0.5 µs).
 _WARNING_CHECK_PERIOD = 10
-#: Sensor noise samples drawn per numpy call.
-_NOISE_BLOCK = 1000
 #: ``tuple.__new__``: builds an :class:`Observation` without NamedTuple's Python-level
 #: ``__new__`` (half the cost, and it is built 1000×/s).
 _new_tuple = tuple.__new__
@@ -96,27 +97,6 @@ class SimulationResult:
         return self.divergence is not None
 
 
-class _BlockNoise:
-    """Gaussian noise of one width, drawn _NOISE_BLOCK samples per numpy call: a call per
-    control period would cost more than the physics (and drop the GIL a thousand times a
-    second)."""
-
-    def __init__(self, seed: int, width: int) -> None:
-        self._rng = np.random.default_rng(seed)
-        self._width = width
-        self._block = np.zeros((0, width))
-        self._index, self._std = 0, 0.0
-
-    def sample(self, std: float) -> np.ndarray:
-        """One sample of standard deviation ``std``, shape (width,)."""
-        if self._index >= len(self._block) or self._std != std:
-            self._block = self._rng.normal(0.0, std, (_NOISE_BLOCK, self._width))
-            self._index, self._std = 0, std
-        sample = self._block[self._index]
-        self._index += 1
-        return sample
-
-
 def _reader(buffer: np.ndarray, index: slice | np.ndarray) -> Callable[[], np.ndarray]:
     """A function returning a fresh copy of ``buffer[index]``: for a slice the ``copy`` method of
     a view cached once (one numpy call a read), else fancy indexing (which copies)."""
@@ -160,9 +140,6 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         self.reference = reference
         self._nominal_body_mass = self.model.body_mass.copy()
-        self._body_ids: dict[str, int] = {}
-        self._site_ids: dict[str, int] = {}
-        self._jacp = np.zeros((3, self.model.nv))
         #: Record every control period into ``recorder`` (a live session turns this off).
         self.record = True
         joint_ids = self.model.actuator_trnid[:, 0]
@@ -176,6 +153,7 @@ class Simulation:
         self._no_sensors = np.zeros(0)
         self._no_external = [0.0] * self.n_joints
         self._live: tuple[Disturbance, ...] = ()
+        self._external = ExternalForces(self.model, self.data, self._dof_index)
         self._config = config if config is not None else SimulationConfig()
         self._apply_config(self._config)
         self.initial_q_rad = (
@@ -273,15 +251,8 @@ class Simulation:
         self._sort_disturbances(config)
 
     def _sort_disturbances(self, config: SimulationConfig | None = None) -> None:
-        """Split both channels' disturbances by how step() applies them, config's first; a
-        force or torque no longer in either must stop acting."""
-        every = (*(config or self._config).disturbances, *self._live)
-        self._payloads = tuple(d for d in every if isinstance(d, PayloadChange))
-        self._joint_torques = tuple(d for d in every if isinstance(d, Push | TorqueStep))
-        self._site_forces = tuple(d for d in every if isinstance(d, SiteForce))
-        self._has_disturbances = bool(every)
-        self.data.xfrc_applied[:] = 0.0
-        self.data.qfrc_applied[self._dof_index] = 0.0
+        """Both channels' disturbances to the external forces, config's first."""
+        self._external.set((*(config or self._config).disturbances, *self._live))
 
     # -- controller ----------------------------------------------------------------------------
 
@@ -319,27 +290,9 @@ class Simulation:
         }
 
     def _check_signals(self, signals: Mapping[str, SignalValue]) -> None:
-        """Raise a LabError unless ``signals`` holds each declared signal at its declared size
-        (checked on the first period after a reset or a new controller, not on every one)."""
-        name = type(self._controller).__name__
-        declared = {signal.name: signal for signal in self._signal_specs}
-        for key, value in signals.items():
-            signal = declared.get(key)
-            if signal is None:
-                raise LabError(
-                    f"{name} returned the signal {key!r}, which it does not declare "
-                    f"(declared: {sorted(declared) or 'none'}): add Signal({key!r}, unit) to "
-                    f"its signals"
-                )
-            size = int(np.size(value))
-            if size != signal.size:
-                raise LabError(
-                    f"{name} returned {size} value(s) for the signal {key!r}, which it declares "
-                    f"of size {signal.size}"
-                )
-        missing = sorted(declared.keys() - signals.keys())
-        if missing:
-            raise LabError(f"{name} declares the signal(s) {missing} but did not return them")
+        """Raise unless ``signals`` are the declared ones (checked on the first period after a
+        reset or a new controller, not on every one)."""
+        check_signals(type(self._controller).__name__, self._signal_specs, signals)
         self._signals_unchecked = False
 
     # -- state ---------------------------------------------------------------------------------
@@ -451,7 +404,8 @@ class Simulation:
             saturated = -limit if u < -limit else (limit if u > limit else u)
             applied[j] += alpha * (saturated - applied[j])
             ctrl[j] = applied[j]
-        tau_external = self._apply_disturbances(t) if self._has_disturbances else self._no_external
+        external = self._external
+        tau_external = external.apply(t) if external.active else self._no_external
         q_ref_values = q_ref.tolist()
         if self.record:
             q_values = q_true.tolist()
@@ -503,68 +457,8 @@ class Simulation:
 
     def _new_noise(self, seed: int) -> None:
         """Fresh, reproducible noise streams for the angles and for the other sensors."""
-        self._q_noise = _BlockNoise(seed, self.n_joints)
-        self._sensor_noise = _BlockNoise(seed + 1, self.n_sensors)
-
-    def _apply_disturbances(self, t_s: float) -> list[float]:
-        """Apply this period's disturbances (config's, then the live ones); return the joint
-        torques they amount to [N·m] (a site force counts as Jᵀ F)."""
-        for payload in self._payloads:
-            if t_s >= payload.time_s:
-                self.model.body_mass[self._body_id(payload.body)] = payload.mass_kg
-        external = np.zeros(self.n_joints)
-        for disturbance in self._joint_torques:
-            external[disturbance.joint] += disturbance.torque_at(t_s)
-        self.data.qfrc_applied[self._dof_index] = external
-        if self._site_forces:
-            external = external + self._apply_site_forces(t_s)
-        values: list[float] = external.tolist()
-        return values
-
-    def _apply_site_forces(self, t_s: float) -> np.ndarray:
-        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints.
-
-        Runs every control period while a force is configured: plain floats for the moment and
-        one reused Jacobian buffer (numpy's ``cross`` alone costs ~40 µs here)."""
-        model, data = self.model, self.data
-        data.xfrc_applied[:] = 0.0
-        equivalent = np.zeros(model.nv)
-        jacp = self._jacp
-        for force in self._site_forces:
-            if not force.active_at(t_s):
-                continue
-            site = self._site_id(force.site)
-            body = int(model.site_bodyid[site])
-            fx, fy, fz = force.force_n
-            px, py, pz = (data.site_xpos[site] - data.xipos[body]).tolist()
-            frc = data.xfrc_applied[body]
-            frc[0] += fx
-            frc[1] += fy
-            frc[2] += fz
-            frc[3] += py * fz - pz * fy
-            frc[4] += pz * fx - px * fz
-            frc[5] += px * fy - py * fx
-            mujoco.mj_jacSite(model, data, jacp, None, site)
-            equivalent += fx * jacp[0] + fy * jacp[1] + fz * jacp[2]
-        return equivalent[self._dof_index]
-
-    def _site_id(self, name: str) -> int:
-        site = self._site_ids.get(name)
-        if site is None:
-            try:
-                site = self._site_ids[name] = int(self.model.site(name).id)
-            except KeyError:
-                raise LabError(f"the model has no site {name!r} to push on") from None
-        return site
-
-    def _body_id(self, name: str) -> int:
-        body = self._body_ids.get(name)
-        if body is None:
-            try:
-                body = self._body_ids[name] = self.model.body(name).id
-            except KeyError:
-                raise LabError(f"the model has no body {name!r} to carry a payload") from None
-        return body
+        self._q_noise = BlockNoise(seed, self.n_joints)
+        self._sensor_noise = BlockNoise(seed + 1, self.n_sensors)
 
     def run(self, duration_s: float, progress: ProgressCallback | None = None) -> SimulationResult:
         """Step for ``duration_s`` from the current state; the result holds the whole trace.
