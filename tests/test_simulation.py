@@ -355,6 +355,14 @@ def test_a_controller_returning_nan_gives_a_divergence_mentioning_nan(value: flo
     assert result.divergence.time_s == 0.0, "at the first control period"
 
 
+def test_a_controller_commanding_the_wrong_number_of_torques_is_a_clear_error() -> None:
+    stub = Stub()
+    stub.compute = lambda observation: Command(np.zeros(2))  # type: ignore[method-assign]
+    simulation = Simulation(load_model("joint.xml"), stub, StepReference.constant(0.0))
+    with pytest.raises(LabError, match="commanded 2 torques for 1 actuated joints"):
+        simulation.step()
+
+
 def test_a_diverging_simulation_writes_no_mujoco_log_file(
     tmp_path: object, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:

@@ -204,7 +204,7 @@ class Simulation:
                     f"{disturbance!r} (a payload change belongs in config.disturbances)"
                 )
         self._live = live
-        self._sort_disturbances()
+        self._set_external_forces()
 
     def _apply_config(self, config: SimulationConfig) -> None:
         timestep = float(self.model.opt.timestep)
@@ -248,11 +248,12 @@ class Simulation:
         if getattr(self, "_noise_seed", None) != config.seed:
             self._noise_seed = config.seed
             self._new_noise(config.seed)
-        self._sort_disturbances(config)
+        self._set_external_forces(config)
 
-    def _sort_disturbances(self, config: SimulationConfig | None = None) -> None:
-        """Both channels' disturbances to the external forces, config's first."""
-        self._external.set((*(config or self._config).disturbances, *self._live))
+    def _set_external_forces(self, config: SimulationConfig | None = None) -> None:
+        """Hand both channels' disturbances to the external forces, the config's first."""
+        configured = (config if config is not None else self._config).disturbances
+        self._external.set((*configured, *self._live))
 
     # -- controller ----------------------------------------------------------------------------
 
