@@ -6,42 +6,49 @@ Each control period (1/``control_rate_hz``) the simulation
    Gaussian noise;
 2. asks the controller for a torque, saturates it at the torque limit and passes it through a
    first-order actuator lag ``T_a τ̇ + τ = τ_cmd`` (exact discretisation);
-3. applies disturbances (push, torque step, payload change) and steps MuJoCo at its own timestep
-   until the period is over;
-4. records the sample and checks for divergence, which stops the run with a typed
-   :class:`~lab.sim.divergence.Divergence` instead of an exception.
+3. applies disturbances (push, torque step, payload change, site force: those of its
+   ``config`` and the ``live_disturbances`` a browser adds) and steps MuJoCo at its own
+   timestep until the period is over;
+4. records the sample (and the controller's declared signals) and checks for divergence, which
+   stops the run with a typed :class:`~lab.sim.divergence.Divergence` instead of an exception.
 """
 
 from __future__ import annotations
 
 import collections
 import copy
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from lab.controllers.base import Controller, Observation
-from lab.errors import LabError
-from lab.sim.disturbances import Disturbance, PayloadChange, SiteForce
-from lab.sim.divergence import (
-    Divergence,
-    DivergenceLimits,
-    check_divergence,
-    check_tracking_error,
+from lab.controllers.base import (
+    Controller,
+    Observation,
+    Signal,
+    SignalValue,
+    check_signals,
+    declared_signals,
 )
+from lab.errors import LabError
+from lab.sim.disturbances import Disturbance, Push, SiteForce, TorqueStep
+from lab.sim.divergence import Divergence, DivergenceLimits, check_state
+from lab.sim.external_forces import ExternalForces
 from lab.sim.mujoco_logging import quiet_mujoco_logging
+from lab.sim.noise import BlockNoise
 from lab.sim.reference import StepReference
 from lab.sim.trace import Trace, TraceRecorder
 
 ProgressCallback = Callable[[float], None]
 
-#: MuJoCo's warning counters are read every this many control periods (reading costs ~5 µs).
+#: MuJoCo's warning counters are read every this many control periods (reading costs ~0.5 µs).
 _WARNING_CHECK_PERIOD = 10
-#: Sensor noise samples drawn per numpy call.
-_NOISE_BLOCK = 1000
+#: ``tuple.__new__``: builds an :class:`Observation` without NamedTuple's Python-level
+#: ``__new__`` (half the cost, and it is built 1000×/s).
+_new_tuple = tuple.__new__
 
 
 @dataclass(frozen=True)
@@ -90,25 +97,12 @@ class SimulationResult:
         return self.divergence is not None
 
 
-class _BlockNoise:
-    """Gaussian noise of one width, drawn _NOISE_BLOCK samples per numpy call: a call per
-    control period would cost more than the physics (and drop the GIL a thousand times a
-    second)."""
-
-    def __init__(self, seed: int, width: int) -> None:
-        self._rng = np.random.default_rng(seed)
-        self._width = width
-        self._block = np.zeros((0, width))
-        self._index, self._std = 0, 0.0
-
-    def sample(self, std: float) -> np.ndarray:
-        """One sample of standard deviation ``std``, shape (width,)."""
-        if self._index >= len(self._block) or self._std != std:
-            self._block = self._rng.normal(0.0, std, (_NOISE_BLOCK, self._width))
-            self._index, self._std = 0, std
-        sample = self._block[self._index]
-        self._index += 1
-        return sample
+def _reader(buffer: np.ndarray, index: slice | np.ndarray) -> Callable[[], np.ndarray]:
+    """A function returning a fresh copy of ``buffer[index]``: for a slice the ``copy`` method of
+    a view cached once (one numpy call a read), else fancy indexing (which copies)."""
+    if isinstance(index, slice):
+        return buffer[index].copy
+    return functools.partial(buffer.__getitem__, index)
 
 
 def _as_index(addresses: np.ndarray) -> slice | np.ndarray:
@@ -124,6 +118,10 @@ class Simulation:
 
     The simulation owns a private copy of the model (a payload change never leaks into the
     caller's model) and its ``MjData``. Not thread-safe: one thread steps it.
+
+    Disturbances come from two channels, applied alike: ``config.disturbances`` (the lesson's
+    plant) and :attr:`live_disturbances` (what a browser adds while it runs), which belongs to
+    the simulation alone: a new ``config`` keeps it, :meth:`reset` clears it.
     """
 
     def __init__(
@@ -140,24 +138,23 @@ class Simulation:
         #: The model as given (a payload change alters only ``self.model``).
         self.nominal_model = model
         self.data = mujoco.MjData(self.model)
-        self.controller = controller
         self.reference = reference
         self._nominal_body_mass = self.model.body_mass.copy()
-        self._body_ids: dict[str, int] = {}
-        self._site_ids: dict[str, int] = {}
-        self._jacp = np.zeros((3, self.model.nv))
         #: Record every control period into ``recorder`` (a live session turns this off).
         self.record = True
         joint_ids = self.model.actuator_trnid[:, 0]
         self._qpos_index = _as_index(self.model.jnt_qposadr[joint_ids])
         self._dof_index = _as_index(self.model.jnt_dofadr[joint_ids])
+        # Whether qpos is exactly the actuated joints' angles (then one list serves for both).
+        index = self._qpos_index
+        self._all_qpos_actuated = isinstance(index, slice) and index == slice(0, self.model.nq)
         self.n_joints = int(self.model.nu)
         self.n_sensors = int(self.model.nsensordata)
         self._no_sensors = np.zeros(0)
-        self._no_external = np.zeros(self.n_joints)
-        self._no_external.flags.writeable = False
-        self._config = config if config is not None else SimulationConfig()
+        self._no_external = [0.0] * self.n_joints
         self._live: tuple[Disturbance, ...] = ()
+        self._external = ExternalForces(self.model, self.data, self._dof_index)
+        self._config = config if config is not None else SimulationConfig()
         self._apply_config(self._config)
         self.initial_q_rad = (
             np.zeros(self.n_joints)
@@ -171,7 +168,7 @@ class Simulation:
             if initial_tau_nm is None
             else np.broadcast_to(np.asarray(initial_tau_nm, dtype=float), (self.n_joints,)).copy()
         )
-        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
+        self.controller = controller
         self.reset()
 
     # -- configuration -------------------------------------------------------------------------
@@ -185,6 +182,29 @@ class Simulation:
         """Change the plant live (torque limit, lag, delay, noise); the state carries over."""
         self._apply_config(config)
         self._config = config
+
+    @property
+    def live_disturbances(self) -> tuple[Disturbance, ...]:
+        """Disturbances added while the simulation runs (a browser's pushes and hand forces).
+
+        Applied each control period exactly like ``config.disturbances`` (their torques count
+        in ``tau_external``), but owned by the simulation: a new ``config`` keeps them,
+        :meth:`reset` clears them. Joint torques (:class:`Push`, :class:`TorqueStep`) and
+        :class:`SiteForce` s only: a payload is part of the plant, set it in ``config``.
+        """
+        return self._live
+
+    @live_disturbances.setter
+    def live_disturbances(self, disturbances: Iterable[Disturbance]) -> None:
+        live = tuple(disturbances)
+        for disturbance in live:
+            if not isinstance(disturbance, Push | TorqueStep | SiteForce):
+                raise LabError(
+                    f"a live disturbance is a Push, a TorqueStep or a SiteForce, got "
+                    f"{disturbance!r} (a payload change belongs in config.disturbances)"
+                )
+        self._live = live
+        self._set_external_forces()
 
     def _apply_config(self, config: SimulationConfig) -> None:
         timestep = float(self.model.opt.timestep)
@@ -203,6 +223,11 @@ class Simulation:
         self._substeps = int(round(steps))
         self.dt_s = self._substeps * timestep
         self._delay_steps = int(round(config.measurement_delay_s / self.dt_s))
+        self._exact_measurement = (
+            self._delay_steps == 0
+            and config.noise_std_rad == 0
+            and not (config.sensor_noise_std > 0 and self.n_sensors)
+        )
         self._lag_alpha = (
             1.0
             if config.actuator_lag_s == 0
@@ -216,28 +241,60 @@ class Simulation:
             else np.minimum(hardware, config.torque_limit_nm)
         )
         self._torque_limit_nm = limit
+        self._limits = config.limits
         self._torque_limit_list = [float(value) for value in limit]
         if hasattr(self, "_measurements"):
             self._resize_delay_line()
         if getattr(self, "_noise_seed", None) != config.seed:
             self._noise_seed = config.seed
             self._new_noise(config.seed)
-        # A force that is no longer configured must stop acting.
-        self.data.xfrc_applied[:] = 0.0
-        self._site_forces = tuple(
-            d for d in (*config.disturbances, *self._live) if isinstance(d, SiteForce)
-        )
+        self._set_external_forces(config)
+
+    def _set_external_forces(self, config: SimulationConfig | None = None) -> None:
+        """Hand both channels' disturbances to the external forces, the config's first."""
+        configured = (config if config is not None else self._config).disturbances
+        self._external.set((*configured, *self._live))
+
+    # -- controller ----------------------------------------------------------------------------
 
     @property
-    def live_disturbances(self) -> tuple[Disturbance, ...]:
-        """Disturbances applied from outside the lesson (a browser's pushes and hand), on a
-        channel of their own: a ``config`` change keeps them, :meth:`reset` clears them."""
-        return self._live
+    def controller(self) -> Controller:
+        return self._controller
 
-    @live_disturbances.setter
-    def live_disturbances(self, disturbances: tuple[Disturbance, ...]) -> None:
-        self._live = tuple(disturbances)
-        self._apply_config(self._config)
+    @controller.setter
+    def controller(self, controller: Controller) -> None:
+        """Swap the controller live (its signals are checked again on the next period)."""
+        self._controller = controller
+        self._signal_specs = declared_signals(controller)
+        self._signals_unchecked = True
+        self._latest_signals: Mapping[str, SignalValue] = {}
+        if hasattr(self, "recorder"):
+            self.recorder.set_signals(self._signal_specs)
+
+    @property
+    def signal_specs(self) -> tuple[Signal, ...]:
+        """The signals the controller declares (read when it is set and at :meth:`reset`)."""
+        return self._signal_specs
+
+    @property
+    def latest_signals(self) -> dict[str, np.ndarray]:
+        """The newest value of each declared signal, name → copy of shape (size,).
+
+        Updated every control period, also while :attr:`record` is off (a live scope reads
+        it); empty before the first period after a reset and if the controller declares none.
+        """
+        latest = self._latest_signals
+        return {
+            signal.name: np.array(latest[signal.name], dtype=float).reshape(signal.size)
+            for signal in self._signal_specs
+            if signal.name in latest
+        }
+
+    def _check_signals(self, signals: Mapping[str, SignalValue]) -> None:
+        """Raise unless ``signals`` are the declared ones (checked on the first period after a
+        reset or a new controller, not on every one)."""
+        check_signals(type(self._controller).__name__, self._signal_specs, signals)
+        self._signals_unchecked = False
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -266,31 +323,36 @@ class Simulation:
         return np.array(self.data.qvel[self._dof_index])
 
     def reset(self, initial_q_rad: np.ndarray | float | None = None) -> None:
-        """Back to t = 0 at rest at ``initial_q_rad`` (default: the constructor's), trace cleared."""
+        """Back to t = 0 at rest at ``initial_q_rad`` (default: the constructor's), trace and
+        live disturbances cleared."""
         if initial_q_rad is not None:
             self.initial_q_rad = np.broadcast_to(
                 np.asarray(initial_q_rad, dtype=float), (self.n_joints,)
             ).copy()
         mujoco.mj_resetData(self.model, self.data)
-        if self._live:
-            self.live_disturbances = ()
         # Views into MjData's fixed buffers, cached: each attribute access costs ~1 µs.
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._read_q = _reader(self._qpos, self._qpos_index)
+        self._read_qd = _reader(self._qvel, self._dof_index)
         self.model.body_mass[:] = self._nominal_body_mass
         self.data.qpos[self._qpos_index] = self.initial_q_rad
         mujoco.mj_forward(self.model, self.data)
-        self.controller.reset()
+        self._controller.reset()
         self._new_noise(self._config.seed)
         self._tau_applied = [float(value) for value in self.initial_tau_nm]
         self._measurements: collections.deque[tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._measurements = collections.deque()
         self._resize_delay_line()
-        self.recorder = TraceRecorder(self.n_joints, n_sensors=self.n_sensors)
+        self.live_disturbances = ()
+        self.controller = self._controller  # its declared signals may have changed
+        self.recorder = TraceRecorder(
+            self.n_joints, n_sensors=self.n_sensors, signals=self._signal_specs
+        )
         self._steps_done = 0
 
     def _resize_delay_line(self) -> None:
         # Holds the d most recent samples; step() appends the new one and takes the oldest,
-        # so the controller sees the sample from d control periods ago (d = 0: the current one).
+        # so the controller sees the sample from d control periods ago (d = 0: none is held).
         current = (self.q_rad, self.qd_rad_s, self._sensor_sample())
         length = self._delay_steps
         while len(self._measurements) < length:
@@ -303,52 +365,92 @@ class Simulation:
     def step(self) -> Divergence | None:
         """Advance one control period and record it; return a Divergence if the loop blew up.
 
-        This runs 1000×/s per session, so the per-joint arithmetic is done in plain floats
-        (several times faster than numpy on arrays of one to seven elements).
+        This runs 1000×/s per session, so it is written for the interpreter: plain floats
+        (several times faster than numpy on arrays of one to seven elements), comparisons
+        instead of ``min``/``max``, and numpy arrays only for the controller's observation
+        (without delay or noise that is the true state itself); the row is recorded as floats.
         """
-        model, data, config = self.model, self.data, self._config
-        t = float(data.time)
-        q_true = self._qpos[self._qpos_index].copy()
-        qd_true = self._qvel[self._dof_index].copy()
-        sensors_true = self._sensor_sample()
-        self._measurements.append((q_true, qd_true, sensors_true))
-        q_delayed, qd_delayed, sensors_measured = self._measurements.popleft()
-        q_measured = q_delayed
-        if config.noise_std_rad > 0:
-            q_measured = q_delayed + self._q_noise.sample(config.noise_std_rad)
-        if config.sensor_noise_std > 0 and self.n_sensors:
-            sensors_measured = sensors_measured + self._sensor_noise.sample(config.sensor_noise_std)
-        q_ref = self.reference.position_rad(t)
-        observation = Observation(
-            t, q_measured, qd_delayed, q_ref, self.reference.velocity_rad_s(t), sensors_measured
-        )
-        command = self.controller.compute(observation)
+        data = self.data
+        t = data.time
+        q_true, qd_true = self._read_q(), self._read_qd()
+        sensors_true = data.sensordata.copy() if self.n_sensors else self._no_sensors
+        if self._exact_measurement:
+            q_measured, qd_measured, sensors_measured = q_true, qd_true, sensors_true
+        else:
+            q_measured, qd_measured, sensors_measured = self._measure(q_true, qd_true, sensors_true)
+        reference = self.reference
+        q_ref = reference.position_rad(t)
+        qd_ref = reference.velocity_rad_s(t)
+        observation = (t, q_measured, qd_measured, q_ref, qd_ref, sensors_measured)
+        command = self._controller.compute(_new_tuple(Observation, observation))
+        if self._signals_unchecked:
+            self._check_signals(command.signals)
+        self._latest_signals = command.signals
         tau_command = command.tau.tolist()
         if not math.isfinite(sum(tau_command)):
             return Divergence(t, "the controller commanded a NaN or infinite torque")
-        alpha = self._lag_alpha
-        applied = self._tau_applied
-        for j, (u, limit) in enumerate(zip(tau_command, self._torque_limit_list, strict=True)):
-            saturated = min(max(u, -limit), limit)
-            applied[j] += alpha * (saturated - applied[j])
-        tau_external = self._apply_disturbances(t)
-        self._ctrl[:] = applied
-        if self.record:
-            row = (q_true, q_measured, q_ref, qd_true, tuple(applied), tau_command, tau_external)
-            self.recorder.append(t, (*row, sensors_true) if self.n_sensors else row, command.terms)
-        for _ in range(self._substeps):
-            mujoco.mj_step(model, data)
-        self._steps_done += 1
-        check_warnings = self._steps_done % _WARNING_CHECK_PERIOD == 0
-        if config.limits.max_abs_error_rad < math.inf:
-            lost = check_tracking_error(
-                self._qpos[self._qpos_index].tolist(), q_ref.tolist(), t + self.dt_s, config.limits
+        if len(tau_command) != self.n_joints:
+            raise LabError(
+                f"{type(self._controller).__name__} commanded {len(tau_command)} torques for "
+                f"{self.n_joints} actuated joints"
             )
-            if lost is not None:
-                return lost
-        return check_divergence(
-            data, t + self.dt_s, config.limits, check_warnings, self._qpos, self._qvel
+        alpha, applied, limits, ctrl = (
+            self._lag_alpha,
+            self._tau_applied,
+            self._torque_limit_list,
+            self._ctrl,
         )
+        for j in range(self.n_joints):
+            u, limit = tau_command[j], limits[j]
+            saturated = -limit if u < -limit else (limit if u > limit else u)
+            applied[j] += alpha * (saturated - applied[j])
+            ctrl[j] = applied[j]
+        external = self._external
+        tau_external = external.apply(t) if external.active else self._no_external
+        q_ref_values = q_ref.tolist()
+        if self.record:
+            q_values = q_true.tolist()
+            row = [
+                t,
+                *q_values,
+                *(q_values if q_measured is q_true else q_measured.tolist()),
+                *q_ref_values,
+                *qd_true.tolist(),
+                *applied,
+                *tau_command,
+                *tau_external,
+            ]
+            if self.n_sensors:
+                row += sensors_true.tolist()
+            self.recorder.append(row, command.terms, command.signals)
+        mujoco.mj_step(self.model, data, self._substeps)
+        self._steps_done += 1
+        qpos = self._qpos.tolist()
+        return check_state(
+            t + self.dt_s,
+            data.time,
+            qpos,
+            self._qvel.tolist(),
+            self._limits,
+            qpos if self._all_qpos_actuated else self._read_q().tolist(),
+            q_ref_values,
+            data.warning.number.tolist() if self._steps_done % _WARNING_CHECK_PERIOD == 0 else None,
+        )
+
+    def _measure(
+        self, q_rad: np.ndarray, qd_rad_s: np.ndarray, sensors: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the controller sees of the true state: delayed through the delay line, the
+        angles and the other sensors noisy as configured."""
+        if self._delay_steps:
+            self._measurements.append((q_rad, qd_rad_s, sensors))
+            q_rad, qd_rad_s, sensors = self._measurements.popleft()
+        config = self._config
+        if config.noise_std_rad > 0:
+            q_rad = q_rad + self._q_noise.sample(config.noise_std_rad)
+        if config.sensor_noise_std > 0 and self.n_sensors:
+            sensors = sensors + self._sensor_noise.sample(config.sensor_noise_std)
+        return q_rad, qd_rad_s, sensors
 
     def _sensor_sample(self) -> np.ndarray:
         """The true sensor readings now (MuJoCo computes them during the last step)."""
@@ -356,70 +458,8 @@ class Simulation:
 
     def _new_noise(self, seed: int) -> None:
         """Fresh, reproducible noise streams for the angles and for the other sensors."""
-        self._q_noise = _BlockNoise(seed, self.n_joints)
-        self._sensor_noise = _BlockNoise(seed + 1, self.n_sensors)
-
-    def _apply_disturbances(self, t_s: float) -> np.ndarray:
-        """Apply this period's disturbances; return the joint torques they amount to [N·m]
-        (a site force counts as Jᵀ F)."""
-        if not (self._config.disturbances or self._live):
-            return self._no_external
-        external = np.zeros(self.n_joints)
-        for disturbance in (*self._config.disturbances, *self._live):
-            if isinstance(disturbance, PayloadChange):
-                if t_s >= disturbance.time_s:
-                    self.model.body_mass[self._body_id(disturbance.body)] = disturbance.mass_kg
-            elif not isinstance(disturbance, SiteForce):
-                external[disturbance.joint] += disturbance.torque_at(t_s)
-        self.data.qfrc_applied[self._dof_index] = external
-        if self._site_forces:
-            external = external + self._apply_site_forces(t_s)
-        return external
-
-    def _apply_site_forces(self, t_s: float) -> np.ndarray:
-        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints.
-
-        Runs every control period while a force is configured: plain floats for the moment and
-        one reused Jacobian buffer (numpy's ``cross`` alone costs ~40 µs here)."""
-        model, data = self.model, self.data
-        data.xfrc_applied[:] = 0.0
-        equivalent = np.zeros(model.nv)
-        jacp = self._jacp
-        for force in self._site_forces:
-            if not force.active_at(t_s):
-                continue
-            site = self._site_id(force.site)
-            body = int(model.site_bodyid[site])
-            fx, fy, fz = force.force_n
-            px, py, pz = (data.site_xpos[site] - data.xipos[body]).tolist()
-            frc = data.xfrc_applied[body]
-            frc[0] += fx
-            frc[1] += fy
-            frc[2] += fz
-            frc[3] += py * fz - pz * fy
-            frc[4] += pz * fx - px * fz
-            frc[5] += px * fy - py * fx
-            mujoco.mj_jacSite(model, data, jacp, None, site)
-            equivalent += fx * jacp[0] + fy * jacp[1] + fz * jacp[2]
-        return equivalent[self._dof_index]
-
-    def _site_id(self, name: str) -> int:
-        site = self._site_ids.get(name)
-        if site is None:
-            try:
-                site = self._site_ids[name] = int(self.model.site(name).id)
-            except KeyError:
-                raise LabError(f"the model has no site {name!r} to push on") from None
-        return site
-
-    def _body_id(self, name: str) -> int:
-        body = self._body_ids.get(name)
-        if body is None:
-            try:
-                body = self._body_ids[name] = self.model.body(name).id
-            except KeyError:
-                raise LabError(f"the model has no body {name!r} to carry a payload") from None
-        return body
+        self._q_noise = BlockNoise(seed, self.n_joints)
+        self._sensor_noise = BlockNoise(seed + 1, self.n_sensors)
 
     def run(self, duration_s: float, progress: ProgressCallback | None = None) -> SimulationResult:
         """Step for ``duration_s`` from the current state; the result holds the whole trace.
