@@ -546,3 +546,14 @@ def test_above_the_inner_kd_limit_the_report_names_the_admittance_arm_chatters()
         )
     }
     assert "above the limit" in rows["inner K_D limit (≈ chatter onset)"][2]
+
+
+def test_the_divergence_hint_names_the_controller_in_use() -> None:
+    impedance = LESSON.hint_after_divergence(Params())
+    admittance = LESSON.hint_after_divergence(
+        dataclasses.replace(Params(), controller="admittance")
+    )
+    shaped = LESSON.hint_after_divergence(dataclasses.replace(Params(), inertia_shaping=True))
+    assert impedance.startswith("Impedance") and "admittance" not in impedance.lower()
+    assert admittance.startswith("Admittance")
+    assert shaped.startswith("Inertia-shaped impedance")

@@ -258,3 +258,22 @@ def test_a_lesson_without_a_new_step_shows_no_new_step_button(tab) -> None:
     client, _ = tab
     message = client.wait_for(lambda m: (m.get("props") or {}).get("label") == "Run")
     assert tuple(message["props"]["options"]) == ("Reset", "Push")
+
+
+def test_the_target_gizmo_follows_a_target_the_lesson_moves_itself(tab) -> None:
+    client, session = tab
+    client.wait_for(lambda m: m.get("name") == "/target_xd")
+    moved = np.array([0.62, 0.0, 0.85])
+    start = len(client.received)
+    session.simulation.controller.x_d_m = moved.copy()  # as a slider or a scenario would
+
+    def placed_at(message: dict) -> bool:
+        position = message.get("position")
+        return (
+            message.get("type") == "SetPositionMessage"
+            and message.get("name") == "/target_xd"
+            and position is not None
+            and np.allclose(position, moved, atol=1e-6)
+        )
+
+    client.wait_for(placed_at, start=start, timeout_s=10)
