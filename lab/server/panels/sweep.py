@@ -69,13 +69,19 @@ class SweepPanel:
         self.progress = gui.add_progress_bar(0.0, animated=False)
         self.status = gui.add_markdown("")
         self.image = gui.add_image(BLANK_IMAGE, format="jpeg")
-        self._spec = self._show_range(names[0])
+        self._spec: ParamSpec | None = None
+        self._on_parameter(names[0])
         self.parameter.on_update(lambda event: self._on_parameter(event.target.value))
         self.button.on_click(lambda _: self.run())
 
     def _on_parameter(self, name: object) -> None:
-        if isinstance(name, str) and name in self._ranges:
+        if not (isinstance(name, str) and name in self._ranges):
+            return
+        try:
             self._spec = self._show_range(name)
+        except LabError as error:  # e.g. a parameter that is not a number: no sweep of it
+            self._spec = None
+            self.status.content = f"**No sweep of {name}:** {error}"
 
     def _show_range(self, name: str) -> ParamSpec:
         """Put the sweep's default range for ``name`` into the boxes; return its spec."""
@@ -102,6 +108,8 @@ class SweepPanel:
 
     def _run(self) -> None:
         spec = self._spec
+        if spec is None:
+            return  # the status already says why
         low, high = coerce_value(spec, self.low.value), coerce_value(spec, self.high.value)
         points = coerce_value(POINTS_SPEC, self.points.value)
         if low is None or high is None or points is None or not low < high:

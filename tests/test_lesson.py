@@ -1,0 +1,45 @@
+"""The lesson declaration's own helpers: sweep ranges and the first steps of "What to try"."""
+
+from __future__ import annotations
+
+import pytest
+
+from lab.errors import LabError
+from lab.lesson import SweepRange, first_steps
+from lessons import LESSONS
+from lessons.ziegler_nichols import Params as ZieglerNicholsParams
+
+
+@pytest.mark.parametrize("name", list(LESSONS))
+def test_every_lessons_default_sweep_ranges_are_numeric_and_rise_inside_their_ranges(
+    name: str,
+) -> None:
+    lesson = LESSONS[name]
+    for entry in lesson.sweep_ranges():
+        spec, low, high = entry.resolved(lesson.params_type)
+        assert spec.kind == "float" and spec.low <= low < high <= spec.high, (
+            f"{name}: the sweep of {entry.parameter} starts from {low} … {high}"
+        )
+
+
+def test_a_sweep_of_a_parameter_that_is_not_a_number_is_refused_with_a_reason() -> None:
+    with pytest.raises(LabError, match="only a numeric parameter can be swept; rule is choice"):
+        SweepRange("rule").resolved(ZieglerNicholsParams)
+
+
+def test_a_sweep_range_outside_the_parameters_range_is_refused() -> None:
+    with pytest.raises(LabError, match="must rise inside"):
+        SweepRange("kp", 5.0, 1e6).resolved(ZieglerNicholsParams)
+
+
+def test_the_first_steps_are_the_numbered_items_of_what_to_try() -> None:
+    narrative = (
+        "# Title\n\n## What to try\n1. Raise Kp:\n   it rings.\n2. Add Kd.\n3. Third.\n\n## Next\n"
+    )
+    assert first_steps(narrative, count=2) == ("Raise Kp: it rings.", "Add Kd.")
+    assert first_steps("no such section") == ()
+
+
+@pytest.mark.parametrize("name", list(LESSONS))
+def test_every_lesson_has_a_first_step_to_show_beside_its_controls(name: str) -> None:
+    assert first_steps(LESSONS[name].narrative), f"{name}'s narrative has no 'What to try' steps"
