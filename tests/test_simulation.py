@@ -30,6 +30,7 @@ from lab.sim import (
     TorqueStep,
     load_model,
 )
+from lab.sim.trace import TraceRecorder
 
 INERTIA = 0.26  # [kg·m²] about the hinge
 DAMPING = 0.1  # [N·m·s/rad]
@@ -410,6 +411,19 @@ def test_trace_csv_has_a_header_with_units_and_one_row_per_sample() -> None:
     np.testing.assert_allclose(table[:, 1], trace.q[:, 0], rtol=1e-8, err_msg="the q_rad column")
     column = header.index("d_nm")
     np.testing.assert_allclose(table[:, column], trace.terms["d"][:, 0], rtol=1e-8, err_msg="d_nm")
+
+
+def test_a_recorder_with_max_samples_keeps_only_the_newest_rows() -> None:
+    recorder = TraceRecorder(1, max_samples=1500)
+    terms = {"p": np.zeros(1)}
+    for k in range(3000):
+        recorder.append([k * H, *[float(k)] * 7], terms, {})
+        if k == 1700:
+            terms = {"p": np.zeros(1), "d": np.ones(1)}  # a new controller's terms mid-run
+    trace = recorder.trace()
+    assert len(recorder) == len(trace) == 1500, f"the newest 1500 rows, got {len(trace)}"
+    np.testing.assert_array_equal(trace.q[:, 0], np.arange(1500, 3000))
+    np.testing.assert_array_equal(trace.terms["d"][:, 0], (np.arange(1500, 3000) > 1700) * 1.0)
 
 
 def test_trace_csv_names_each_joint_of_a_two_link_arm() -> None:
