@@ -5,7 +5,7 @@ pyplot keeps a process-global figure registry that is unsafe from server threads
 
 A plot on the interactive path can register a :class:`Blitter` for its figure: its static part
 (axes, ticks, labels, legends) is then rasterised once and restored from a copy, and only the
-artists that change are drawn again — 7–10 ms instead of ~70 ms (../shared/MEASURED.md).
+artists that change are drawn again — 7–10 ms instead of ~70 ms.
 """
 
 from __future__ import annotations

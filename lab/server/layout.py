@@ -3,15 +3,13 @@ live scope, experiments, sweep and lesson text in tabs docked right."""
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
-from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
 import viser
 
-from lab.lesson import Lesson
+from lab.server.panels.context import TabContext
 from lab.server.panels.controls import ControlsPanel
 from lab.server.panels.downloads import DownloadsPanel
 from lab.server.panels.experiments import ExperimentsPanel
@@ -19,7 +17,6 @@ from lab.server.panels.report_view import ReportView
 from lab.server.panels.scope import ScopePanel
 from lab.server.panels.sweep import SweepPanel
 from lab.server.push import LivePush
-from lab.server.report import ProgressQueues
 from lab.server.widgets import ParamChange
 
 #: Widths of the docked control panel (left) and report panel (right) [px].
@@ -56,29 +53,6 @@ class TabLayout:
         gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
 
 
-@dataclass(frozen=True)
-class TabContext:
-    """What the panels of one tab act through.
-
-    Attributes:
-        client: The tab.
-        lesson: Its lesson.
-        model: The lesson's compiled model.
-        params: ``() -> the tab's current parameters``.
-        executor: The render process.
-        progress_queues: Where long jobs' progress comes back from.
-        stop: Set when the tab closes.
-    """
-
-    client: viser.ClientHandle
-    lesson: Lesson[Any, Any]
-    model: Any
-    params: Callable[[], Any]
-    executor: Executor
-    progress_queues: ProgressQueues
-    stop: threading.Event
-
-
 def build_tab(
     context: TabContext,
     lesson_names: dict[str, str],
@@ -108,13 +82,9 @@ def build_tab(
     experiments = None
     if lesson.experiments:
         with panel.add_tab("Experiments", viser.Icon.FLASK):
-            experiments = ExperimentsPanel(
-                gui, lesson, context.params, context.executor, context.progress_queues, context.stop
-            )
+            experiments = ExperimentsPanel(gui, context)
     with panel.add_tab("Sweep", viser.Icon.CHART_DOTS):
-        sweep = SweepPanel(
-            gui, lesson, context.params, context.executor, context.progress_queues, context.stop
-        )
+        sweep = SweepPanel(gui, context)
     with panel.add_tab("Lesson", viser.Icon.BOOK):
         gui.add_markdown(lesson.narrative)
     with controls.downloads_folder:

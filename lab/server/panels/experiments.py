@@ -4,18 +4,17 @@ its description, button, progress bar, result text and figure."""
 from __future__ import annotations
 
 import logging
-import threading
-from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
 import viser
 
 from lab.errors import LabError
-from lab.lesson import Experiment, Lesson
+from lab.lesson import Experiment
 from lab.server.jobs import SingleFlight, TabClosed, wait_with_progress
+from lab.server.panels.context import TabContext
 from lab.server.panels.report_view import BLANK_IMAGE
-from lab.server.report import ProgressQueues, run_experiment
+from lab.server.report import run_experiment
 
 LOGGER = logging.getLogger("lab.server")
 
@@ -36,27 +35,15 @@ class ExperimentsPanel:
 
     Args:
         gui: The tab's GUI API (inside the experiments tab).
-        lesson: The lesson (``experiments``).
-        params: ``() -> the tab's current parameters``.
-        executor: The render process.
-        progress_queues: Where an experiment's progress comes back from.
-        stop: Set when the tab closes.
+        context: The tab, its lesson, its parameters and the render process.
     """
 
-    def __init__(
-        self,
-        gui: viser.GuiApi,
-        lesson: Lesson[Any, Any],
-        params: Any,
-        executor: Executor,
-        progress_queues: ProgressQueues,
-        stop: threading.Event,
-    ) -> None:
-        self._lesson = lesson
-        self._params = params
-        self._executor = executor
-        self._progress_queues = progress_queues
-        self._stop = stop
+    def __init__(self, gui: viser.GuiApi, context: TabContext) -> None:
+        lesson = self._lesson = context.lesson
+        self._params = context.params
+        self._executor = context.executor
+        self._progress_queues = context.progress_queues
+        self._stop = context.stop
         #: name → the summary of its last run (JSON-ready).
         self.results: dict[str, dict[str, Any]] = {}
         self.widgets: dict[str, ExperimentWidgets] = {}

@@ -5,19 +5,16 @@ render process, with a real progress bar."""
 from __future__ import annotations
 
 import logging
-import threading
-from concurrent.futures import Executor
-from typing import Any
 
 import numpy as np
 import viser
 
 from lab.errors import LabError
-from lab.lesson import Lesson
 from lab.parameters import ParamSpec, coerce_value
 from lab.server.jobs import SingleFlight, TabClosed, wait_with_progress
+from lab.server.panels.context import TabContext
 from lab.server.panels.report_view import BLANK_IMAGE
-from lab.server.report import ProgressQueues, render_sweep
+from lab.server.report import render_sweep
 
 LOGGER = logging.getLogger("lab.server")
 
@@ -30,27 +27,15 @@ class SweepPanel:
 
     Args:
         gui: The tab's GUI API (inside the sweep tab).
-        lesson: The lesson (``sweep_parameters``, ``sweep_metrics``).
-        params: ``() -> the tab's current parameters``.
-        executor: The render process.
-        progress_queues: Where a sweep's progress comes back from.
-        stop: Set when the tab closes.
+        context: The tab, its lesson, its parameters and the render process.
     """
 
-    def __init__(
-        self,
-        gui: viser.GuiApi,
-        lesson: Lesson[Any, Any],
-        params: Any,
-        executor: Executor,
-        progress_queues: ProgressQueues,
-        stop: threading.Event,
-    ) -> None:
-        self._lesson = lesson
-        self._params = params
-        self._executor = executor
-        self._progress_queues = progress_queues
-        self._stop = stop
+    def __init__(self, gui: viser.GuiApi, context: TabContext) -> None:
+        lesson = self._lesson = context.lesson
+        self._params = context.params
+        self._executor = context.executor
+        self._progress_queues = context.progress_queues
+        self._stop = context.stop
         self._flight = SingleFlight()
         self._ranges = {entry.parameter: entry for entry in lesson.sweep_ranges()}
         if not self._ranges:
