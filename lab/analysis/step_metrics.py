@@ -22,7 +22,8 @@ simulates first (~100 ms). Here everything is a handful of vectorised numpy pass
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -97,6 +98,11 @@ class StepMetrics:
     final_value: float
     initial_value: float
     step_size: float
+
+    @classmethod
+    def not_measured(cls) -> StepMetrics:
+        """All nan: the metrics of a run that diverged or never made its step."""
+        return cls(*(math.nan,) * len(fields(cls)))
 
 
 def step_metrics(
