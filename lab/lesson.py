@@ -10,47 +10,50 @@ import dataclasses
 import functools
 import inspect
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, Generic, TypeVar
 
 import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
-from lab.analysis.step_metrics import StepMetrics
 from lab.errors import LabError
 from lab.parameters import spec_named
+from lab.results import flattened, json_value, to_json
 from lab.sim.assets import load_model
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 
 P = TypeVar("P")
 M = TypeVar("M")
 
-#: The step-response keys every lesson's metrics (and JSON) carry, for its main joint.
-STEP_METRIC_KEYS = (
-    "rise_time_s",
-    "overshoot_pct",
-    "settling_time_s",
-    "steady_state_error_rad",
-    "peak_torque_nm",
-    "iae",
+#: The step-response keys every lesson's JSON carries for its main joint, each the
+#: :class:`~lab.analysis.step_metrics.StepMetrics` attribute it is read from (angles in rad,
+#: torque in N·m). The one place these names are declared: see :func:`joint_step_keys`.
+STEP_METRIC_KEYS: Mapping[str, str] = MappingProxyType(
+    {
+        "rise_time_s": "rise_time_s",
+        "overshoot_pct": "overshoot_pct",
+        "settling_time_s": "settling_time_s",
+        "steady_state_error_rad": "steady_state_error",
+        "peak_torque_nm": "peak_abs_input",
+        "iae": "iae",
+    }
 )
 
 
-def step_metric_fields(step: StepMetrics | None) -> dict[str, float]:
-    """A joint's step metrics under :data:`STEP_METRIC_KEYS` (angles in rad, torque in N·m);
-    all NaN for None (the run diverged or never stepped)."""
-    if step is None:
-        return dict.fromkeys(STEP_METRIC_KEYS, math.nan)
-    return {
-        "rise_time_s": step.rise_time_s,
-        "overshoot_pct": step.overshoot_pct,
-        "settling_time_s": step.settling_time_s,
-        "steady_state_error_rad": step.steady_state_error,
-        "peak_torque_nm": step.peak_abs_input,
-        "iae": step.iae,
-    }
+def joint_step_keys(**more_keys: str) -> Mapping[str, Any]:
+    """Field metadata for a ``Metrics`` field holding the main joint's
+    :class:`~lab.analysis.step_metrics.StepMetrics`: it is written into the JSON under
+    :data:`STEP_METRIC_KEYS` and ``more_keys`` (JSON key → attribute, e.g.
+    ``final_angle_rad="final_value"``)::
+
+        step: StepMetrics = field(metadata=joint_step_keys())
+
+    Use ``StepMetrics.not_measured()`` for a run that diverged or never stepped: its keys are
+    then null."""
+    return flattened({**STEP_METRIC_KEYS, **more_keys})
 
 
 @dataclass(frozen=True)
@@ -101,22 +104,15 @@ class LessonRun(Generic[P, M]):
         return self.result.diverged
 
     def as_json(self) -> dict[str, Any]:
-        """The metrics, ``challenges`` (name → passed) and ``diverged``, JSON-ready (NaN → null)."""
-        fields = dataclasses.asdict(self.metrics)  # type: ignore[call-overload]
-        metrics = {key: _json_number(value) for key, value in fields.items()}
+        """The metrics (see :func:`lab.results.to_json`), ``challenges`` (name → passed),
+        ``diverged`` and ``divergence_reason``, JSON-ready (NaN → null)."""
         divergence = self.result.divergence
         return {
-            **metrics,
+            **to_json(self.metrics),
             "challenges": {challenge.name: challenge.passed for challenge in self.challenges},
             "diverged": self.diverged,
             "divergence_reason": None if divergence is None else divergence.reason,
         }
-
-
-def _json_number(value: object) -> object:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 @dataclass(frozen=True)
@@ -272,7 +268,8 @@ class Lesson(Generic[P, M]):
             fraction done, 0–1), and :func:`run_lesson` will report through it.
         challenges: The lesson's challenges.
         draw_report: ``(figure, run) -> None``: draw the report onto a given figure.
-        sweep_metrics: Metric fields a parameter sweep plots (name, label with unit).
+        sweep_metrics: Metrics a parameter sweep plots: (key in the run's JSON, label with unit);
+            :meth:`Sweep.metric` reads them.
         sweep_parameters: Parameters offered for a sweep.
         new_step: ``(simulation, params) -> None``: the live "new step" button.
         camera_position: Initial camera position in the browser [m], world frame.
@@ -385,10 +382,21 @@ class Sweep(Generic[P, M]):
     runs: tuple[LessonRun[P, M], ...]
 
     def metric(self, name: str) -> list[float]:
-        """One metric across the sweep (NaN where the run diverged)."""
+        """One metric across the sweep, by its key in ``robot-lab run --json`` (a lesson's
+        ``sweep_metrics`` name it so; read with :func:`lab.results.json_value`, so dots walk
+        into nested results); NaN where the run diverged or the value is null."""
         return [
-            math.nan if run.diverged else float(getattr(run.metrics, name)) for run in self.runs
+            math.nan if run.diverged else _as_float(json_value(run.metrics, name))
+            for run in self.runs
         ]
+
+
+def _as_float(value: Any) -> float:
+    if value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise LabError(f"a swept metric must be a number, got {value!r}")
+    return float(value)
 
 
 def sweep(

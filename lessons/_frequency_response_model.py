@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -19,15 +20,14 @@ from lab.analysis.frequency_response import (
     joint_model,
     loop_margins,
 )
-from lab.analysis.step_metrics import step_metrics
+from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.pid import PidGains, PidOptions
-from lab.lesson import (
-    step_metric_fields,
-)
+from lab.lesson import joint_step_keys
 from lab.parameters import choice, slider, toggle
 from lab.plots.bode import (
     unwrapped_phase_deg,
 )
+from lab.results import flattened
 from lab.sim.simulation import ProgressCallback, SimulationResult
 from lab.tuning import JointPlant
 
@@ -115,39 +115,103 @@ class Params:
 
 
 @dataclass(frozen=True)
+class ChirpPoint:
+    """One estimated point of the loop beside the model's value at the same frequency.
+
+    Attributes:
+        frequency_hz: The band's centre [Hz].
+        gain_db: |L̂| [dB].
+        phase_deg: ∠L̂ [deg], put on the model's branch (it is known mod 360° only).
+        coherence: 0–1.
+        good: Coherent, resolved and dwelt on (see ``FrequencyResponseEstimate.good``).
+        model_gain_db, model_phase_deg: The sampled model's |L| [dB] and ∠L [deg].
+    """
+
+    frequency_hz: float
+    gain_db: float
+    phase_deg: float
+    coherence: float
+    good: bool
+    model_gain_db: float
+    model_phase_deg: float
+
+
+@dataclass(frozen=True)
+class ChirpMeasurement:
+    """The chirp on the sim (all NaN / empty when it was not run).
+
+    Attributes:
+        estimate: The loop estimated at REPORT_FREQUENCIES_HZ inside the sweep (None if not run).
+        points: The same points beside the model's (in the JSON: ``chirp``).
+        bandwidth_hz: The measured closed-loop bandwidth, from a dense estimate [Hz].
+        max_deviation_rad: The largest deviation of the arm from q0 during the sweep [rad].
+    """
+
+    estimate: FrequencyResponseEstimate | None = field(compare=False)  # arrays: compare points
+    points: tuple[ChirpPoint, ...]
+    bandwidth_hz: float
+    max_deviation_rad: float
+
+    @classmethod
+    def not_measured(cls) -> ChirpMeasurement:
+        return cls(None, (), math.nan, math.nan)
+
+
+#: The sampled model's margins under the keys ``--json`` prints (JSON key → LoopMargins field).
+MARGIN_KEYS = MappingProxyType(
+    {
+        "phase_margin_deg": "phase_margin_deg",
+        "gain_margin_db": "gain_margin_db",
+        "gain_margin_ratio": "gain_margin_ratio",
+        "gain_crossover_hz": "gain_crossover_hz",
+        "gain_crossover_rad_s": "gain_crossover_rad_s",
+        "phase_crossover_hz": "phase_crossover_hz",
+        "phase_crossover_rad_s": "phase_crossover_rad_s",
+        "bandwidth_hz": "bandwidth_hz",
+        "bandwidth_rad_s": "bandwidth_rad_s",
+        "stability_margin": "stability_margin",
+        "closed_loop_stable": "stable",
+    }
+)
+#: The continuous (textbook) loop's margins that ``--json`` prints.
+TEXTBOOK_MARGIN_KEYS = MappingProxyType(
+    {
+        "textbook_phase_margin_deg": "phase_margin_deg",
+        "textbook_gain_margin_db": "gain_margin_db",
+    }
+)
+#: The chirp's keys in ``--json`` (JSON key → ChirpMeasurement field).
+CHIRP_KEYS = MappingProxyType(
+    {
+        "chirp_bandwidth_hz": "bandwidth_hz",
+        "chirp_max_deviation_rad": "max_deviation_rad",
+        "chirp": "points",
+    }
+)
+
+
+@dataclass(frozen=True)
 class Metrics:
     """The sim's step, the model loop's margins and bandwidth, and (measured) the chirp's.
 
-    The step fields are the sim's (true angle, from STEP_TIME_S); ``model_overshoot_pct`` the
-    sampled model's. The margins and bandwidth are the sampled model's (see
-    :class:`~lab.analysis.frequency_response.LoopMargins`), ``textbook_*`` the continuous
-    loop's. The chirp fields stay NaN / empty unless ``measure_chirp`` is on and the model's
-    closed loop is stable; ``chirp`` holds one point per REPORT_FREQUENCIES_HZ inside the sweep.
+    Attributes:
+        step: The sim's step (true angle, from STEP_TIME_S; in the JSON: the step keys).
+        model_overshoot_pct: The sampled model's overshoot on the same step [%].
+        margins: The sampled model's margins and bandwidth (see
+            :class:`~lab.analysis.frequency_response.LoopMargins`; in the JSON: MARGIN_KEYS).
+        textbook: The continuous loop's (in the JSON: TEXTBOOK_MARGIN_KEYS).
+        chirp: Stays NaN / empty unless ``measure_chirp`` is on and the model's closed loop is
+            stable; one point per REPORT_FREQUENCIES_HZ inside the sweep (in the JSON:
+            CHIRP_KEYS).
     """
 
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    step: StepMetrics = field(metadata=joint_step_keys())
     model_overshoot_pct: float
-    phase_margin_deg: float
-    gain_margin_db: float
-    gain_margin_ratio: float
-    gain_crossover_hz: float
-    gain_crossover_rad_s: float
-    phase_crossover_hz: float
-    phase_crossover_rad_s: float
-    bandwidth_hz: float
-    bandwidth_rad_s: float
-    stability_margin: float
-    closed_loop_stable: bool
-    textbook_phase_margin_deg: float
-    textbook_gain_margin_db: float
-    chirp_bandwidth_hz: float = math.nan
-    chirp_max_deviation_rad: float = math.nan
-    chirp: list[dict[str, Any]] = field(default_factory=list)
+    margins: LoopMargins = field(metadata=flattened(MARGIN_KEYS))
+    textbook: LoopMargins = field(metadata=flattened(TEXTBOOK_MARGIN_KEYS))
+    chirp: ChirpMeasurement = field(
+        default_factory=ChirpMeasurement.not_measured, metadata=flattened(CHIRP_KEYS)
+    )
 
 
 # -- the model -----------------------------------------------------------------------------------
@@ -226,24 +290,16 @@ def _t_at_dc_db(params: Params) -> float | None:
     return 0.0 if params.ki > 0 else None
 
 
-def chirp_points(params: Params, estimate: FrequencyResponseEstimate) -> list[dict[str, Any]]:
-    """Each estimated point with the model's value at the same frequency, JSON-ready; the
-    measured phase is put on the model's branch (it is known mod 360° only)."""
+def chirp_points(params: Params, estimate: FrequencyResponseEstimate) -> tuple[ChirpPoint, ...]:
+    """Each estimated point with the model's value at the same frequency; the measured phase
+    is put on the model's branch (it is known mod 360° only)."""
     loop = loop_of(params)
     model = loop.open_loop(2 * np.pi * estimate.frequency_hz)
     model_phase = _model_phase_deg(loop, estimate.frequency_hz)
     raw = np.degrees(np.angle(estimate.open_loop))
     aligned = raw + 360.0 * np.round((model_phase - raw) / 360.0)
-    return [
-        {
-            "frequency_hz": float(f),
-            "gain_db": float(g),
-            "phase_deg": float(p),
-            "coherence": float(c),
-            "good": bool(ok),
-            "model_gain_db": float(mg),
-            "model_phase_deg": float(mp),
-        }
+    return tuple(
+        ChirpPoint(float(f), float(g), float(p), float(c), bool(ok), float(mg), float(mp))
         for f, g, p, c, ok, mg, mp in zip(
             estimate.frequency_hz,
             estimate.gain_db,
@@ -254,7 +310,7 @@ def chirp_points(params: Params, estimate: FrequencyResponseEstimate) -> list[di
             model_phase,
             strict=True,
         )
-    ]
+    )
 
 
 def _model_phase_deg(loop: LoopModel, frequency_hz: np.ndarray) -> np.ndarray:
@@ -279,43 +335,25 @@ def measure(
     trace = result.trace
     after = trace.t_s >= STEP_TIME_S
     if result.diverged or np.count_nonzero(after) < 10:
-        step = step_metric_fields(None)
+        step = StepMetrics.not_measured()
     else:
-        step = step_metric_fields(
-            step_metrics(trace.t_s, trace.q[:, 0], q0 + params.step_rad, u=trace.tau[:, 0],
-                         step_time_s=STEP_TIME_S, y_initial=q0)
-        )  # fmt: skip
+        step = step_metrics(trace.t_s, trace.q[:, 0], q0 + params.step_rad, u=trace.tau[:, 0],
+                            step_time_s=STEP_TIME_S, y_initial=q0)  # fmt: skip
     n = max(int(np.count_nonzero(after)), 10)
     model = model_step(params, n)
     model_metrics = step_metrics(
         np.arange(n) * DT_S, q0 + model, q0 + params.step_rad, y_initial=q0
     )
-    chirp: dict[str, Any] = {}  # the chirp's fields of Metrics, when measured
+    chirp = ChirpMeasurement.not_measured()
     if params.measure_chirp and margins.stable:  # an unstable loop's response is not measurable
         frequencies = [
             f for f in REPORT_FREQUENCIES_HZ if params.chirp_start_hz <= f <= params.chirp_stop_hz
         ]
         estimate, dense, deviation = measure_chirp(params, np.array(frequencies), progress)
-        chirp = {
-            "chirp_bandwidth_hz": dense.closed_loop_bandwidth_hz(_t_at_dc_db(params)),
-            "chirp_max_deviation_rad": deviation,
-            "chirp": chirp_points(params, estimate),
-        }
-    return Metrics(
-        **step,  # type: ignore[arg-type]
-        model_overshoot_pct=model_metrics.overshoot_pct,
-        phase_margin_deg=margins.phase_margin_deg,
-        gain_margin_db=margins.gain_margin_db,
-        gain_margin_ratio=margins.gain_margin_ratio,
-        gain_crossover_hz=margins.gain_crossover_hz,
-        gain_crossover_rad_s=margins.gain_crossover_rad_s,
-        phase_crossover_hz=margins.phase_crossover_hz,
-        phase_crossover_rad_s=margins.phase_crossover_rad_s,
-        bandwidth_hz=margins.bandwidth_hz,
-        bandwidth_rad_s=margins.bandwidth_rad_s,
-        stability_margin=margins.stability_margin,
-        closed_loop_stable=bool(margins.stable),
-        textbook_phase_margin_deg=textbook.phase_margin_deg,
-        textbook_gain_margin_db=textbook.gain_margin_db,
-        **chirp,
-    )
+        chirp = ChirpMeasurement(
+            estimate,
+            chirp_points(params, estimate),
+            dense.closed_loop_bandwidth_hz(_t_at_dc_db(params)),
+            deviation,
+        )
+    return Metrics(step, model_metrics.overshoot_pct, margins, textbook, chirp)

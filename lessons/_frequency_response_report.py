@@ -4,7 +4,6 @@ experiment."""
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -24,6 +23,7 @@ from lab.plots.bode import (
     draw_nyquist,
     heading,
 )
+from lab.results import to_json
 from lab.sim.simulation import ProgressCallback
 
 #: Control period h [s].
@@ -57,18 +57,6 @@ def _curves(params: Params) -> list[BodeCurve]:
         ),
         BodeCurve(grid, loop.closed_loop(omega), "T (closed loop)", "#2ca02c", ":"),
     ]
-
-
-def _estimate_from(points: list[dict[str, Any]]) -> FrequencyResponseEstimate | None:
-    if not points:
-        return None
-    f = np.array([p["frequency_hz"] for p in points])
-    value = np.array(
-        [10 ** (p["gain_db"] / 20) * np.exp(1j * np.radians(p["phase_deg"])) for p in points]
-    )
-    good = np.array([p["good"] for p in points])
-    nan = np.full(len(f), np.nan, dtype=complex)
-    return FrequencyResponseEstimate(f, value, nan, nan, nan, np.where(good, 1.0, 0.0), good, 0.5)
 
 
 def _draw_bode_pair(
@@ -108,11 +96,12 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """The open-loop Bode chart with its margins, beside the step on the sim (model dashed)."""
     p, m, trace = run.params, run.metrics, run.result.trace
     axes = bode_layout(figure, "step")
-    _draw_bode_pair(axes["magnitude"], axes["phase"], p, _estimate_from(m.chirp))
+    margins, step_metrics = m.margins, m.step
+    _draw_bode_pair(axes["magnitude"], axes["phase"], p, m.chirp.estimate)
     heading(
         axes["magnitude"],
-        f"PM {m.phase_margin_deg:.1f}° @ {m.gain_crossover_hz:.3g} Hz, GM {m.gain_margin_db:.1f} dB "
-        f"@ {m.phase_crossover_hz:.3g} Hz",
+        f"PM {margins.phase_margin_deg:.1f}° @ {margins.gain_crossover_hz:.3g} Hz, "
+        f"GM {margins.gain_margin_db:.1f} dB @ {margins.phase_crossover_hz:.3g} Hz",
     )
     step = axes["step"]
     q0 = p.operating_angle_rad
@@ -132,13 +121,13 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     step.legend(loc="lower right", fontsize=7)
     passed = all(c.passed for c in run.challenges)
     lines = [
-        f"overshoot  sim {m.overshoot_pct:.1f} %  model {m.model_overshoot_pct:.1f} %",
-        f"settling   {m.settling_time_s:.2f} s"
-        if math.isfinite(m.settling_time_s)
+        f"overshoot  sim {step_metrics.overshoot_pct:.1f} %  model {m.model_overshoot_pct:.1f} %",
+        f"settling   {step_metrics.settling_time_s:.2f} s"
+        if math.isfinite(step_metrics.settling_time_s)
         else "settling   —",
-        f"bandwidth  {m.bandwidth_hz:.2f} Hz (−3 dB of T)",
-        f"crossover  {m.gain_crossover_hz:.2f} Hz",
-        f"closed loop {'stable' if m.closed_loop_stable else 'UNSTABLE'}",
+        f"bandwidth  {margins.bandwidth_hz:.2f} Hz (−3 dB of T)",
+        f"crossover  {margins.gain_crossover_hz:.2f} Hz",
+        f"closed loop {'stable' if margins.stable else 'UNSTABLE'}",
         f"challenge  {'PASSED' if passed else 'not yet'}",
     ]
     step.text(0.97, 0.6, "\n".join(lines), transform=step.transAxes, ha="right", va="top", ma="left",
@@ -161,12 +150,10 @@ def _chirp_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
         params, frequencies, lambda x: progress(0.02 + 0.95 * x)
     )
     points = chirp_points(params, estimate)
-    good = [pt for pt in points if pt["good"]]
+    good = [pt for pt in points if pt.good]
     margins = _margins(loop_of(params))
-    gain_error = max((abs(pt["gain_db"] - pt["model_gain_db"]) for pt in good), default=math.nan)
-    phase_error = max(
-        (abs(pt["phase_deg"] - pt["model_phase_deg"]) for pt in good), default=math.nan
-    )
+    gain_error = max((abs(pt.gain_db - pt.model_gain_db) for pt in good), default=math.nan)
+    phase_error = max((abs(pt.phase_deg - pt.model_phase_deg) for pt in good), default=math.nan)
     bandwidth = dense.closed_loop_bandwidth_hz(_t_at_dc_db(params))
     summary = {
         "points": len(points),
@@ -184,18 +171,12 @@ def _chirp_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
         f"the arm stayed within {math.degrees(deviation):.2g}° of q0."
     )
     progress(1.0)
-    summary = {key: None if _is_nan(value) else value for key, value in summary.items()}
-    return ExperimentResult(summary, markdown, {"params": params, "points": points})
-
-
-def _is_nan(value: object) -> bool:
-    return isinstance(value, float) and not math.isfinite(value)
+    return ExperimentResult(to_json(summary), markdown, {"params": params, "estimate": estimate})
 
 
 def _chirp_draw(figure: Figure, result: ExperimentResult) -> None:
-    params, points = result.data["params"], result.data["points"]
+    params, measured = result.data["params"], result.data["estimate"]
     axes = bode_layout(figure, "nyquist")
-    measured = _estimate_from(points)
     _draw_bode_pair(axes["magnitude"], axes["phase"], params, measured)
     heading(axes["magnitude"], "chirp on the arm: measured L over the model")
     grid = np.geomspace(0.01, 400.0, 1500)

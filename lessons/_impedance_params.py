@@ -5,13 +5,15 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import mujoco
 
+from lab.analysis.step_metrics import StepMetrics
 from lab.controllers.impedance import CartesianImpedance
 from lab.kinematics import TaskSpace
+from lab.lesson import joint_step_keys
 from lab.parameters import choice, slider, toggle
+from lab.results import flattened
 from lab.sim.assets import load_model
 from lab.sim.divergence import DivergenceLimits
 from lab.sim.environment import (
@@ -245,23 +247,58 @@ class Params:
 
 
 @dataclass(frozen=True)
+class ContactOutcome:
+    """How one controller's contact went on another surface (the comparison's wall or pad).
+
+    Attributes:
+        behaviour: "stable", "chattering", "unstable" (diverged) or "no contact".
+        oscillation_n: Standard deviation of the force in the final window [N].
+        overshoot_pct: Contact-force overshoot [%].
+        settling_time_s: From the first touch until the force stays in its band [s].
+        losses: How often contact was lost after the first touch.
+        divergence: Why the run was stopped, or None.
+    """
+
+    behaviour: str
+    oscillation_n: float
+    overshoot_pct: float
+    settling_time_s: float
+    losses: int
+    divergence: str | None
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One controller in the comparison: this scenario's measurements, then the same gains on
+    the stiff wall (``stiff_wall_*`` in the JSON) and on the soft pad (``spring_*``)."""
+
+    free_rest_error_mm: float
+    free_tracking_rms_mm: float
+    contact_overshoot_pct: float
+    contact_settling_time_s: float
+    contact_behaviour: str
+    measured_stiffness_n_m: float
+    expected_stiffness_n_m: float
+    measured_damping_n_s_m: float
+    measured_damping_ratio: float
+    expected_damping_ratio: float
+    stiff_wall: ContactOutcome = field(metadata=flattened(prefix="stiff_wall_"))
+    spring: ContactOutcome = field(metadata=flattened(prefix="spring_"))
+
+
+@dataclass(frozen=True)
 class Metrics:
     """What one run measured (NaN where it does not apply), and the comparison if asked for.
 
     Stiffness, damping, mass and ζ are along x, identified from the push; the contact numbers
     are the force on the surface after APPROACH_START_S; errors are |x − x_d| in free motion.
     The ``expected_*`` values are what the lesson claims (see :func:`expected_stiffness_n_m`,
-    :func:`expected_mass_kg`). The step keys every lesson carries (``rise_time_s`` … ``iae``)
-    are the shoulder's response to the free move, before the push (angles in rad, the peak
-    torque over both motors).
+    :func:`expected_mass_kg`). ``step`` (in the JSON the step keys every lesson carries,
+    ``rise_time_s`` … ``iae``) is the shoulder's response to the free move, before the push
+    (angles in rad, the peak input over both motors). ``comparison`` holds a row per controller.
     """
 
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    step: StepMetrics = field(metadata=joint_step_keys())
     controller: str
     measured_wall_stiffness_n_m: float
     measured_stiffness_n_m: float
@@ -280,7 +317,7 @@ class Metrics:
     contact_losses: int
     force_oscillation_n: float
     contact_behaviour: str
-    comparison: dict[str, dict[str, Any]] = field(default_factory=dict)
+    comparison: dict[str, ComparisonRow] = field(default_factory=dict)
     #: The admittance inner loop's sampling limit on K_D at the run's last pose [N·m·s/rad]:
     #: above it the sampled joint loop chatters (see lab.controllers.admittance).
     inner_kd_limit_nms_rad: float = math.nan

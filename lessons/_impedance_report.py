@@ -20,6 +20,8 @@ from lab.plots.contact import (
 from lessons import _impedance_scenarios as sc
 from lessons._impedance_params import (
     STIFF_WALL_N_M,
+    ComparisonRow,
+    ContactOutcome,
     Metrics,
     Params,
     environment_of,
@@ -46,53 +48,52 @@ def _cell(value: Any, fmt: str, unit: str = "") -> str:
     return value if isinstance(value, str) else format(value, fmt) + unit
 
 
-def _behaviour(row: dict[str, Any], prefix: str) -> str:
+def _behaviour(outcome: ContactOutcome) -> str:
     """E.g. "stable, settles 0.10 s" or "chattering"."""
-    behaviour = str(row[f"{prefix}_behaviour"])
-    if behaviour != "stable":
-        return behaviour
-    return f"stable, settles {_cell(row[f'{prefix}_settling_time_s'], '.2f', ' s')}"
+    if outcome.behaviour != "stable":
+        return outcome.behaviour
+    return f"stable, settles {_cell(outcome.settling_time_s, '.2f', ' s')}"
 
 
-def _measured_vs_claimed(row: dict[str, Any], measured: str, claimed: str, fmt: str) -> str:
-    return f"{_cell(row[measured], fmt)} ({_cell(row[claimed], fmt)})"
+def _measured_vs_claimed(measured: float, claimed: float, fmt: str) -> str:
+    return f"{_cell(measured, fmt)} ({_cell(claimed, fmt)})"
 
 
-def comparison_rows(params: Params, comparison: dict[str, dict[str, Any]]) -> list[list[str]]:
+def comparison_rows(params: Params, comparison: dict[str, ComparisonRow]) -> list[list[str]]:
     """The textbook table next to the sim's numbers (one row per claim)."""
     imp, adm = comparison["impedance"], comparison["admittance"]
     sides = (imp, adm)
 
-    def settling(row: dict[str, Any]) -> str:
-        if row["contact_behaviour"] == "chattering":
+    def settling(row: ComparisonRow) -> str:
+        if row.contact_behaviour == "chattering":
             return "never (chatters)"
-        return _cell(row["contact_settling_time_s"], ".2f", " s")
+        return _cell(row.contact_settling_time_s, ".2f", " s")
 
     return [
         ["hardware", *TEXTBOOK["hardware"], "torque", "joint PD + F/T"],
         [
             "free-motion error at rest",
             *TEXTBOOK["free"],
-            *(_cell(row["free_rest_error_mm"], ".3g", " mm") for row in sides),
+            *(_cell(row.free_rest_error_mm, ".3g", " mm") for row in sides),
         ],
         [
             "contact-force overshoot",
             *TEXTBOOK["overshoot"],
-            *(_cell(row["contact_overshoot_pct"], ".0f", " %") for row in sides),
+            *(_cell(row.contact_overshoot_pct, ".0f", " %") for row in sides),
         ],
         ["contact settling (±5 %)", *TEXTBOOK["settling"], *(settling(row) for row in sides)],
         [
             f"stiff wall {STIFF_WALL_N_M:.0e} N/m",
             *TEXTBOOK["stiff"],
-            *(_behaviour(row, "stiff_wall") for row in sides),
+            *(_behaviour(row.stiff_wall) for row in sides),
         ],
-        ["soft pad 1000 N/m", *TEXTBOOK["soft"], *(_behaviour(row, "spring") for row in sides)],
+        ["soft pad 1000 N/m", *TEXTBOOK["soft"], *(_behaviour(row.spring) for row in sides)],
         [
             "stiffness x [N/m] (claimed)",
             "K_d",
             "K_d ∥ inner loop",
             *(
-                _measured_vs_claimed(row, "measured_stiffness_n_m", "expected_stiffness_n_m", ".0f")
+                _measured_vs_claimed(row.measured_stiffness_n_m, row.expected_stiffness_n_m, ".0f")
                 for row in sides
             ),
         ],
@@ -101,7 +102,7 @@ def comparison_rows(params: Params, comparison: dict[str, dict[str, Any]]) -> li
             "B_d/(2√(K_d Λ))",
             "B_d/(2√(K_d M_d))",
             *(
-                _measured_vs_claimed(row, "measured_damping_ratio", "expected_damping_ratio", ".2f")
+                _measured_vs_claimed(row.measured_damping_ratio, row.expected_damping_ratio, ".2f")
                 for row in sides
             ),
         ],

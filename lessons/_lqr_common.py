@@ -16,9 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike, NDArray
 
-from lab.analysis.step_metrics import StepMetrics
 from lab.controllers.state_feedback import StateFeedback
-from lab.lesson import LessonRun, step_metric_fields
+from lab.lesson import LessonRun
 from lab.linearization import LinearModel, linearize
 from lab.plots.pole_map import draw_pole_map
 from lab.sim.assets import load_model
@@ -121,21 +120,6 @@ def design_report(design: Design) -> DesignReport:
         closed_loop_poles=_pole_list(design.lqr.closed_loop_poles),
         open_loop_poles=_pole_list(np.sort_complex(np.linalg.eigvals(design.plant.A))),
     )
-
-
-class StepReport(NamedTuple):
-    """The step metrics both lessons report (times from the step; NaN without a step)."""
-
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
-
-
-def step_report(step: StepMetrics | None) -> StepReport:
-    return StepReport(**step_metric_fields(step))
 
 
 def _retarget(simulation: Simulation, target: FloatArray) -> None:

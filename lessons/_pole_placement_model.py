@@ -4,17 +4,17 @@ prediction it is measured against (the narrative is in :mod:`lessons.pole_placem
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from lab.analysis.step_metrics import step_metrics
+from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.base import Observation
 from lab.controllers.state_feedback import EstimateHistory, ObserverStateFeedback
-from lab.lesson import step_metric_fields
+from lab.lesson import joint_step_keys
 from lab.linearization import LinearModel, linearize
 from lab.parameters import slider, toggle
 from lab.sim.assets import load_model
@@ -170,8 +170,8 @@ class Metrics:
         predicted_settling_time_s: 4/σ of the slowest pole: 4/(ζ ωn) for ζ ≤ 1.
         predicted_overshoot_pct: 100·exp(−πζ/√(1 − ζ²)); 0 for real poles.
         predicted_peak_torque_nm: Largest |τ| of the linear prediction after the step.
-        rise_time_s, overshoot_pct, settling_time_s, steady_state_error_rad, peak_torque_nm,
-        iae, final_angle_rad: Measured on the simulated (true) angle, as ``step_metrics``.
+        step: Measured on the simulated (true) angle (in the JSON: the step keys and
+            ``final_angle_rad``).
         torque_noise_rms_nm: Standard deviation of the torque over the last QUIET_WINDOW_S.
         estimate_rms_error_rad: RMS of q̂ − q over the run.
         estimate_rms_error_rad_s: RMS of q̂̇ − q̇ over the run.
@@ -188,13 +188,7 @@ class Metrics:
     predicted_settling_time_s: float
     predicted_overshoot_pct: float
     predicted_peak_torque_nm: float
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
-    final_angle_rad: float
+    step: StepMetrics = field(metadata=joint_step_keys(final_angle_rad="final_value"))
     torque_noise_rms_nm: float
     estimate_rms_error_rad: float
     estimate_rms_error_rad_s: float
@@ -368,7 +362,7 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
         predicted_settling_time_s=predicted_settling_time_s(params, plan.poles),
         predicted_overshoot_pct=overshoot_from_zeta(zeta),
         predicted_peak_torque_nm=float(np.max(np.abs(prediction.tau[after]), initial=0.0)),
-        **_step(params, result),
+        step=_step(params, result),
         torque_noise_rms_nm=_torque_noise(trace),
         estimate_rms_error_rad=_rms(history.x_hat[:, 0] - trace.q[:, 0]),
         estimate_rms_error_rad_s=_rms(history.x_hat[:, 1] - trace.qd[:, 0]),
@@ -376,12 +370,12 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     )
 
 
-def _step(params: Params, result: SimulationResult) -> dict[str, float]:
-    """The measured step fields of :class:`Metrics` (NaN if the run diverged or never stepped)."""
+def _step(params: Params, result: SimulationResult) -> StepMetrics:
+    """The measured step (NaN if the run diverged or never stepped)."""
     trace = result.trace
     if result.diverged or np.count_nonzero(trace.t_s >= STEP_TIME_S) < 10:
-        return {**step_metric_fields(None), "final_angle_rad": math.nan}
-    step = step_metrics(
+        return StepMetrics.not_measured()
+    return step_metrics(
         trace.t_s,
         trace.q[:, 0],
         params.q0_rad + params.step_rad,
@@ -389,7 +383,6 @@ def _step(params: Params, result: SimulationResult) -> dict[str, float]:
         step_time_s=STEP_TIME_S,
         y_initial=params.q0_rad,
     )
-    return {**step_metric_fields(step), "final_angle_rad": step.final_value}
 
 
 def _torque_noise(trace: Trace) -> float:

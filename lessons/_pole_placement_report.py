@@ -127,17 +127,17 @@ def _draw_velocity(axes: Axes, trace: Trace, history: EstimateHistory) -> None:
 
 
 def _notes(run: LessonRun[Params, Metrics]) -> list[str]:
-    m = run.metrics
+    m, step = run.metrics, run.metrics.step
 
     def number(value: float, digits: int = 3) -> str:
         return "—" if not math.isfinite(value) else f"{value:.{digits}g}"
 
     lines = [
         f"K = [{m.K[0]:.3g}, {m.K[1]:.3g}]  N̄ = {m.reference_gain:.3g}",
-        f"settling  {number(m.settling_time_s)} s  (predicted {number(m.predicted_settling_time_s)})",
-        f"overshoot {number(m.overshoot_pct)} %  (predicted {number(m.predicted_overshoot_pct)})",
-        f"peak τ    {number(m.peak_torque_nm)} N·m  (linear {number(m.predicted_peak_torque_nm)})",
-        f"ss error  {number(m.steady_state_error_rad)} rad",
+        f"settling  {number(step.settling_time_s)} s  (predicted {number(m.predicted_settling_time_s)})",
+        f"overshoot {number(step.overshoot_pct)} %  (predicted {number(m.predicted_overshoot_pct)})",
+        f"peak τ    {number(step.peak_abs_input)} N·m  (linear {number(m.predicted_peak_torque_nm)})",
+        f"ss error  {number(step.steady_state_error)} rad",
         f"challenges {sum(c.passed for c in run.challenges)}/{len(run.challenges)} passed",
     ]
     if run.diverged and run.result.divergence is not None:

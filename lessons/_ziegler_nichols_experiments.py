@@ -13,6 +13,7 @@ from lab.lesson import (
     Experiment,
     ExperimentResult,
 )
+from lab.results import to_json
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback
 from lab.sim.trace import Trace
@@ -29,11 +30,11 @@ from lessons._ziegler_nichols_model import (
     STEP_TIME_S,
     OpenLoopStep,
     Params,
-    _json_ready,
+    RingingStep,
     _operating_point_pid,
     model_gains,
     plant_of,
-    step_summary,
+    ringing_step,
     ultimate_model,
 )
 
@@ -183,7 +184,7 @@ def _fopdt_draw(figure: Figure, result: ExperimentResult) -> None:
 
 def compare(
     params: Params, progress: ProgressCallback | None = None
-) -> dict[str, tuple[dict[str, float], Trace]]:
+) -> dict[str, tuple[RingingStep, Trace]]:
     """Each rule's step on the sim (model Ku, Tu; Cohen–Coon from the model's FOPDT fit)."""
     plant = plant_of(params)
     q0, tau0 = params.operating_angle_rad, plant.gravity_torque_nm()
@@ -194,7 +195,7 @@ def compare(
     for k, rule in enumerate(COMPARED):
         controller = _operating_point_pid(gains[rule], tau0, params.torque_limit_nm)
         trace = plant.run(plant.simulation(controller, reference), step_time + COMPARE_DURATION_S)
-        results[rule] = (step_summary(trace, step_time, q0, q0 + params.step_rad), trace)
+        results[rule] = (ringing_step(trace, step_time, q0, q0 + params.step_rad), trace)
         if progress is not None:
             progress((k + 1) / len(COMPARED))
     return results
@@ -202,10 +203,10 @@ def compare(
 
 def _compare_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
     results = compare(params, progress)
-    summary = {rule: _json_ready(metrics) for rule, (metrics, _) in results.items()}
+    summary = to_json({rule: response for rule, (response, _) in results.items()})
     markdown = "| rule | overshoot [%] | settling [s] | decay ratio | peak torque [N·m] |\n|---|---|---|---|---|\n"
     markdown += "\n".join(
-        f"| {rule} | {m['overshoot_pct']:.1f} | {m['settling_time_s']:.2f} | {m['decay_ratio']:.2f} | {m['peak_torque_nm']:.2f} |"
+        f"| {rule} | {m.step.overshoot_pct:.1f} | {m.step.settling_time_s:.2f} | {m.decay_ratio:.2f} | {m.step.peak_abs_input:.2f} |"
         for rule, (m, _) in results.items()
     )
     data = {rule: (trace.t_s, trace.q[:, 0], metrics) for rule, (metrics, trace) in results.items()}
@@ -218,7 +219,7 @@ def _compare_draw(figure: Figure, result: ExperimentResult) -> None:
     axes = figure.subplots()
     q0, size = result.data["q0"], result.data["step"]
     for rule, (t, q, m) in result.data["runs"].items():
-        label = f"{rule}: OS {m['overshoot_pct']:.0f} %, Ts {m['settling_time_s']:.1f} s, DR {m['decay_ratio']:.2f}"
+        label = f"{rule}: OS {m.step.overshoot_pct:.0f} %, Ts {m.step.settling_time_s:.1f} s, DR {m.decay_ratio:.2f}"
         axes.plot(t, (q - q0) / size, label=label)
     axes.axhline(1.0, color="k", lw=0.8, ls="--")
     axes.set_ylim(-0.5, 2.5)

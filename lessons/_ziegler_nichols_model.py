@@ -10,14 +10,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from lab.analysis.step_metrics import step_metrics
+from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.base import Command, Observation
 from lab.controllers.gravity import OperatingPointPid
 from lab.controllers.pid import Pid, PidGains, PidOptions
-from lab.lesson import (
-    step_metric_fields,
-)
+from lab.lesson import joint_step_keys
 from lab.parameters import choice, slider, toggle
+from lab.results import flattened
 from lab.sim.trace import Trace
 from lab.tuning import (
     FopdtFit,
@@ -128,23 +127,44 @@ class Params:
 
 
 @dataclass(frozen=True)
-class Metrics:
-    """The live step's metrics, the model's Ku/Tu, every rule's gains (and, measured, the sim's)."""
+class RingingStep:
+    """A closed-loop step and how its ringing dies out (what the tuning rules aim at).
 
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    Attributes:
+        step: The joint's step metrics (in the JSON: the step keys).
+        decay_ratio: Second overshoot over the first (a quarter is Ziegler and Nichols' aim).
+        peak_ratio: Ratio of successive peaks per cycle (1: sustained, > 1: ringing up).
+    """
+
+    step: StepMetrics = field(metadata=joint_step_keys())
     decay_ratio: float
     peak_ratio: float
+
+    @classmethod
+    def not_measured(cls) -> RingingStep:
+        """All NaN: the run diverged or never stepped."""
+        return cls(StepMetrics.not_measured(), math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """The live step's metrics, the model's Ku/Tu, every rule's gains (and, measured, the sim's).
+
+    Attributes:
+        response: The live arm's step (in the JSON: its keys at the top level).
+        ku_model, tu_model: Ku [N·m/rad] and Tu [s] at the linear model's phase crossover.
+        ku, tu: The relay's, on the sim (NaN unless ``measure_on_sim``).
+        gains: Every rule's PID gains from the model's Ku, Tu (and FOPDT fit).
+        rule_metrics: Every compared rule's step on the sim (empty unless ``measure_on_sim``).
+    """
+
+    response: RingingStep = field(metadata=flattened())
     ku_model: float
     tu_model: float
     ku: float
     tu: float
-    gains: dict[str, dict[str, float]] = field(default_factory=dict)
-    rule_metrics: dict[str, dict[str, float | None]] = field(default_factory=dict)
+    gains: dict[str, PidGains] = field(default_factory=dict)
+    rule_metrics: dict[str, RingingStep] = field(default_factory=dict)
 
 
 # -- the plant and its model ---------------------------------------------------------------------
@@ -245,17 +265,13 @@ def _operating_point_pid(gains: PidGains, tau0_nm: float, limit_nm: float) -> Op
     return OperatingPointPid(Pid(gains, 0.001, PidOptions(output_limit_nm=limit_nm)), tau0_nm)
 
 
-def step_summary(trace: Trace, step_time_s: float, q0: float, target: float) -> dict[str, float]:
+def ringing_step(trace: Trace, step_time_s: float, q0: float, target: float) -> RingingStep:
     """Step metrics, decay ratio and peak ratio of the joint's response from ``step_time_s``."""
     t, q, tau = trace.t_s, trace.q[:, 0], trace.tau[:, 0]
     step = step_metrics(t, q, target, u=tau, step_time_s=step_time_s, y_initial=q0)
     after = t >= step_time_s
-    return {
-        **step_metric_fields(step),
-        "decay_ratio": decay_ratio(q[after], step.final_value, q0),
-        "peak_ratio": growth_ratio(t[after], q[after]).ratio,
-    }
-
-
-def _json_ready(summary: dict[str, float]) -> dict[str, float | None]:
-    return {key: value if math.isfinite(value) else None for key, value in summary.items()}
+    return RingingStep(
+        step,
+        decay_ratio=decay_ratio(q[after], step.final_value, q0),
+        peak_ratio=growth_ratio(t[after], q[after]).ratio,
+    )

@@ -163,18 +163,20 @@ def new_step(simulation: Simulation, params: Params) -> None:
 
 def model_meets_specs(metrics: Metrics) -> bool:
     """Stable, PM ≥ 45°, GM ≥ 6 dB and bandwidth ≥ 5 Hz on the sampled model."""
+    margins = metrics.margins
     return (
-        metrics.closed_loop_stable
-        and metrics.phase_margin_deg >= PM_GOAL_DEG
-        and metrics.gain_margin_db >= GM_GOAL_DB
-        and metrics.bandwidth_hz >= BANDWIDTH_GOAL_HZ
+        bool(margins.stable)
+        and margins.phase_margin_deg >= PM_GOAL_DEG
+        and margins.gain_margin_db >= GM_GOAL_DB
+        and margins.bandwidth_hz >= BANDWIDTH_GOAL_HZ
     )
 
 
 def sim_confirms(metrics: Metrics) -> bool:
     """The sim settled and its overshoot agrees with the model's."""
-    return math.isfinite(metrics.settling_time_s) and (
-        abs(metrics.overshoot_pct - metrics.model_overshoot_pct) <= OVERSHOOT_AGREEMENT_PCT
+    step = metrics.step
+    return math.isfinite(step.settling_time_s) and (
+        abs(step.overshoot_pct - metrics.model_overshoot_pct) <= OVERSHOOT_AGREEMENT_PCT
     )
 
 

@@ -89,12 +89,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
 
 import mujoco
 import numpy as np
 
-from lab.analysis.step_metrics import step_metrics
+from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.admittance import AdmittanceController, inner_damping_limit_nms_rad
 from lab.controllers.impedance import ImpedanceController
 from lab.errors import LabError
@@ -107,8 +106,8 @@ from lab.lesson import (
     LiveScope,
     ScopeSeries,
     TaskSpaceTarget,
-    step_metric_fields,
 )
+from lab.results import to_json
 from lab.sim.disturbances import Disturbance, SiteForce
 from lab.sim.environment import (
     apply_environment,
@@ -126,6 +125,8 @@ from lessons._impedance_params import (
     STIFF_WALL_N_M,
     TARGET_HIGH_M,
     TARGET_LOW_M,
+    ComparisonRow,
+    ContactOutcome,
     Metrics,
     Params,
     environment_of,
@@ -307,16 +308,16 @@ def measure(
     return metrics
 
 
-def shoulder_step(result: SimulationResult) -> dict[str, float]:
+def shoulder_step(result: SimulationResult) -> StepMetrics:
     """The shoulder's step metrics for the free move (MOVE_START_S until the push)."""
     trace = result.trace
     window = trace.t_s < sc.PUSH_START_S
     if result.diverged or np.count_nonzero(window & (trace.t_s >= sc.MOVE_START_S)) < 10:
-        return step_metric_fields(None)
+        return StepMetrics.not_measured()
     model = nominal_model()
     start = joint_angles_at(model, *sc.START_M)[0]
     target = joint_angles_at(model, *sc.FREE_END_M)[0]
-    step = step_metrics(
+    return step_metrics(
         trace.t_s[window],
         trace.q[window, 0],
         target,
@@ -324,7 +325,6 @@ def shoulder_step(result: SimulationResult) -> dict[str, float]:
         step_time_s=sc.MOVE_START_S,
         y_initial=start,
     )
-    return step_metric_fields(step)
 
 
 def measure_run(params: Params, result: SimulationResult) -> Metrics:
@@ -351,14 +351,8 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
         identified = sc.identify(trace.t_s, tip, params.push_force_n, dt_s)
         free = sc.free_motion(trace.t_s, tip, scenario)
         touch = sc.contact(trace.t_s, tip, result.diverged)
-    step = shoulder_step(result)
     return Metrics(
-        rise_time_s=step["rise_time_s"],
-        overshoot_pct=step["overshoot_pct"],
-        settling_time_s=step["settling_time_s"],
-        steady_state_error_rad=step["steady_state_error_rad"],
-        peak_torque_nm=step["peak_torque_nm"],
-        iae=step["iae"],
+        step=shoulder_step(result),
         controller=params.controller,
         measured_wall_stiffness_n_m=wall,
         measured_stiffness_n_m=identified.stiffness_n_m,
@@ -398,29 +392,6 @@ def run_scenario(params: Params, duration_s: float = sc.SCENARIO_END_S) -> Simul
     return build_simulation(nominal_model(), params).run(duration_s)
 
 
-#: The comparison's keys per controller.
-#: The comparison's keys per controller: this scenario's, then the stiff wall's and the soft
-#: pad's (``stiff_wall_*``, ``spring_*``).
-COMPARED_KEYS = (
-    "free_rest_error_mm",
-    "free_tracking_rms_mm",
-    "contact_overshoot_pct",
-    "contact_settling_time_s",
-    "contact_behaviour",
-    "measured_stiffness_n_m",
-    "expected_stiffness_n_m",
-    "measured_damping_n_s_m",
-    "measured_damping_ratio",
-    "expected_damping_ratio",
-)
-#: The contact measurements kept for the stiff wall and the soft pad: (key suffix, metric).
-CONTACT_KEYS = (
-    ("behaviour", "contact_behaviour"),
-    ("oscillation_n", "force_oscillation_n"),
-    ("overshoot_pct", "contact_overshoot_pct"),
-    ("settling_time_s", "contact_settling_time_s"),
-    ("losses", "contact_losses"),
-)
 #: The soft pad of the comparison [N/m].
 SOFT_PAD_N_M = 1000.0
 
@@ -429,41 +400,72 @@ SOFT_PAD_N_M = 1000.0
 ForceTrace = tuple[np.ndarray, np.ndarray]
 
 
-def compare(params: Params, progress: ProgressCallback | None = None) -> dict[str, dict[str, Any]]:
+def compare(params: Params, progress: ProgressCallback | None = None) -> dict[str, ComparisonRow]:
     """Both controllers on this scenario, on a STIFF_WALL_N_M wall and on a SOFT_PAD_N_M pad,
-    with the same gains: one JSON-ready row of measurements per controller."""
+    with the same gains: one row of measurements per controller."""
     return compare_with_traces(params, progress)[0]
 
 
 def compare_with_traces(
     params: Params, progress: ProgressCallback | None = None
-) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, ForceTrace]]]:
+) -> tuple[dict[str, ComparisonRow], dict[str, dict[str, ForceTrace]]]:
     """:func:`compare`, plus each run's contact force: traces[controller][environment]."""
-    table: dict[str, dict[str, Any]] = {}
+    table: dict[str, ComparisonRow] = {}
     traces: dict[str, dict[str, ForceTrace]] = {}
     runs = 0
+
+    def run(varied: Params) -> tuple[Metrics, SimulationResult]:
+        nonlocal runs
+        result = run_scenario(varied)
+        runs += 1
+        if progress is not None:
+            progress(runs / (3 * len(CONTROLLERS)))
+        return measure_run(varied, result), result
+
     for kind in CONTROLLERS:
         mine = dataclasses.replace(params, controller=kind, compare_on_sim=False)
         stiff = dataclasses.replace(mine, environment="wall", wall_stiffness_n_m=STIFF_WALL_N_M)
         soft = dataclasses.replace(mine, environment="spring", spring_stiffness_n_m=SOFT_PAD_N_M)
-        row: dict[str, Any] = {}
-        traces[kind] = {}
-        for prefix, varied in (("", mine), ("stiff_wall", stiff), ("spring", soft)):
-            result = run_scenario(varied)
-            runs += 1
-            if progress is not None:
-                progress(runs / (3 * len(CONTROLLERS)))
-            metrics = measure_run(varied, result)
-            traces[kind][prefix or "this"] = _contact_force(result)
-            if not prefix:
-                row.update({key: getattr(metrics, key) for key in COMPARED_KEYS})
-                continue
-            for key, metric in CONTACT_KEYS:
-                row[f"{prefix}_{key}"] = getattr(metrics, metric)
-            divergence = result.divergence
-            row[f"{prefix}_divergence"] = None if divergence is None else divergence.reason
-        table[kind] = {key: _json_ready(value) for key, value in row.items()}
+        this, this_result = run(mine)
+        elsewhere: dict[str, ContactOutcome] = {}
+        traces[kind] = {"this": _contact_force(this_result)}
+        for name, varied in (("stiff_wall", stiff), ("spring", soft)):
+            metrics, result = run(varied)
+            traces[kind][name] = _contact_force(result)
+            elsewhere[name] = _contact_outcome(metrics, result)
+        table[kind] = _comparison_row(this, elsewhere["stiff_wall"], elsewhere["spring"])
     return table, traces
+
+
+def _comparison_row(
+    this: Metrics, stiff_wall: ContactOutcome, spring: ContactOutcome
+) -> ComparisonRow:
+    return ComparisonRow(
+        free_rest_error_mm=this.free_rest_error_mm,
+        free_tracking_rms_mm=this.free_tracking_rms_mm,
+        contact_overshoot_pct=this.contact_overshoot_pct,
+        contact_settling_time_s=this.contact_settling_time_s,
+        contact_behaviour=this.contact_behaviour,
+        measured_stiffness_n_m=this.measured_stiffness_n_m,
+        expected_stiffness_n_m=this.expected_stiffness_n_m,
+        measured_damping_n_s_m=this.measured_damping_n_s_m,
+        measured_damping_ratio=this.measured_damping_ratio,
+        expected_damping_ratio=this.expected_damping_ratio,
+        stiff_wall=stiff_wall,
+        spring=spring,
+    )
+
+
+def _contact_outcome(metrics: Metrics, result: SimulationResult) -> ContactOutcome:
+    divergence = result.divergence
+    return ContactOutcome(
+        behaviour=metrics.contact_behaviour,
+        oscillation_n=metrics.force_oscillation_n,
+        overshoot_pct=metrics.contact_overshoot_pct,
+        settling_time_s=metrics.contact_settling_time_s,
+        losses=metrics.contact_losses,
+        divergence=None if divergence is None else divergence.reason,
+    )
 
 
 def _contact_force(result: SimulationResult) -> ForceTrace:
@@ -471,12 +473,6 @@ def _contact_force(result: SimulationResult) -> ForceTrace:
     tip = sc.tip_trace(nominal_model(), trace)
     contact = trace.t_s >= sc.APPROACH_START_S - 0.1
     return trace.t_s[contact], -tip.external_force_n[contact, 0]
-
-
-def _json_ready(value: Any) -> Any:
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    return value
 
 
 # -- the experiment ------------------------------------------------------------------------------
@@ -488,22 +484,22 @@ def _compare_run(params: Params, progress: ProgressCallback) -> ExperimentResult
     markdown = "| " + " | ".join(COMPARISON_HEADER) + " |\n|" + "---|" * len(COMPARISON_HEADER)
     markdown += "\n" + "\n".join("| " + " | ".join(row) + " |" for row in rows)
     return ExperimentResult(
-        table,
+        to_json(table),
         comparison_summary(params, table) + "\n\n" + markdown,
         {"rows": rows, "traces": traces},
     )
 
 
-def comparison_summary(params: Params, table: dict[str, dict[str, Any]]) -> str:
+def comparison_summary(params: Params, table: dict[str, ComparisonRow]) -> str:
     """Two sentences on what the comparison measured."""
     imp, adm = table["impedance"], table["admittance"]
     return (
         f"With {params.joint_friction_nm:g} N·m of joint friction the tip stopped "
-        f"{imp['free_rest_error_mm'] or math.nan:.3g} mm from its target under impedance control "
-        f"and {adm['free_rest_error_mm'] or math.nan:.3g} mm under admittance control. On the "
-        f"{STIFF_WALL_N_M:.0e} N/m wall impedance control was **{imp['stiff_wall_behaviour']}** "
-        f"and admittance control **{adm['stiff_wall_behaviour']}**"
-        + (f" ({adm['stiff_wall_divergence']})" if adm["stiff_wall_divergence"] else "")
+        f"{imp.free_rest_error_mm:.3g} mm from its target under impedance control "
+        f"and {adm.free_rest_error_mm:.3g} mm under admittance control. On the "
+        f"{STIFF_WALL_N_M:.0e} N/m wall impedance control was **{imp.stiff_wall.behaviour}** "
+        f"and admittance control **{adm.stiff_wall.behaviour}**"
+        + (f" ({adm.stiff_wall.divergence})" if adm.stiff_wall.divergence else "")
         + "."
     )
 

@@ -96,7 +96,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
@@ -106,10 +106,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from lab.analysis.step_metrics import step_metrics
-from lab.lesson import Challenge, Lesson, LessonRun
+from lab.analysis.step_metrics import StepMetrics, step_metrics
+from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.linearization import LinearModel
 from lab.parameters import slider
+from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lab.state_feedback import lqr
@@ -121,6 +122,7 @@ from lessons._lqr_common import (
     STEP_TIME_S,
     TRADE_OFF_DECADES,
     Design,
+    DesignReport,
     FloatArray,
     _apply_design,
     _asset_model,
@@ -135,7 +137,6 @@ from lessons._lqr_common import (
     _toggle,
     design_lqr,
     design_report,
-    step_report,
 )
 
 #: The narrative of both LQR lessons (the arm lesson shows it too).
@@ -225,29 +226,18 @@ class Metrics:
     """The design and what the step did on the simulation (times from the step).
 
     Attributes:
-        K: LQR gain, 1 × 2 [N·m/rad, N·m·s/rad].
-        reference_gain: N̄, 1 × 1 [N·m/rad].
-        closed_loop_poles: eig(A − B K) as [re, im] [rad/s].
-        open_loop_poles: eig(A) as [re, im] [rad/s].
-        rise_time_s, overshoot_pct, settling_time_s, steady_state_error_rad: Of the step.
-        peak_torque_nm: Largest |τ| from the step on [N·m] (holding torque included).
-        iae: ∫ |e| dt [rad·s].
+        design: K (1 × 2 [N·m/rad, N·m·s/rad]), N̄ (1 × 1 [N·m/rad]) and the closed- and
+            open-loop poles as [re, im] [rad/s] (in the JSON: its keys at the top level).
+        step: The step (in the JSON: the step keys); its peak input is the largest |τ| from
+            the step on [N·m], holding torque included.
         tracking_cost_rad2_s: ∫ e² dt from the step on, on the simulation [rad²·s].
         effort_nm2_s: ∫ (τ − τ∞)² dt from the step on, on the simulation [(N·m)²·s];
             τ∞ is the final torque (holding the new angle costs no effort here).
         linear_tracking_cost_rad2_s, linear_effort_nm2_s: The same on the linear closed loop.
     """
 
-    K: list[list[float]]
-    reference_gain: list[list[float]]
-    closed_loop_poles: list[list[float]]
-    open_loop_poles: list[list[float]]
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    design: DesignReport = field(metadata=flattened())
+    step: StepMetrics = field(metadata=joint_step_keys())
     tracking_cost_rad2_s: float
     effort_nm2_s: float
     linear_tracking_cost_rad2_s: float
@@ -345,15 +335,15 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     linear = step_costs(design.plant, design.lqr.K, params.step_rad)
     trace = result.trace
     after = trace.t_s >= STEP_TIME_S
-    step, simulated = None, (math.nan, math.nan)
+    step, simulated = StepMetrics.not_measured(), (math.nan, math.nan)
     if not result.diverged and np.count_nonzero(after) >= 10:
         t, q, tau = trace.t_s[after], trace.q[after, 0], trace.tau[after, 0]
         target = params.q0_rad + params.step_rad
         step = step_metrics(t, q, target, u=tau, step_time_s=STEP_TIME_S, y_initial=params.q0_rad)
         simulated = simulated_costs(t, q, tau, target)
     return Metrics(
-        **design_report(design)._asdict(),
-        **step_report(step)._asdict(),
+        design_report(design),
+        step,
         tracking_cost_rad2_s=simulated[0],
         effort_nm2_s=simulated[1],
         linear_tracking_cost_rad2_s=linear[0],
@@ -382,12 +372,13 @@ BIG_STEP_ERROR_RAD = 0.003
 
 
 def _fast_unsaturated(params: Params, metrics: Metrics) -> bool:
+    step = metrics.step
     return (
         abs(params.step_rad) >= CHALLENGE_STEP_RAD
         and params.torque_limit_nm <= 10.0
-        and metrics.peak_torque_nm < params.torque_limit_nm - 1e-6
-        and metrics.settling_time_s < FAST_SETTLING_S
-        and metrics.overshoot_pct < OVERSHOOT_PCT
+        and step.peak_abs_input < params.torque_limit_nm - 1e-6
+        and step.settling_time_s < FAST_SETTLING_S
+        and step.overshoot_pct < OVERSHOOT_PCT
     )
 
 
@@ -397,7 +388,7 @@ def _linear_at_heart(params: Params, metrics: Metrics) -> bool:
     tracking = metrics.tracking_cost_rad2_s / metrics.linear_tracking_cost_rad2_s
     effort = metrics.effort_nm2_s / metrics.linear_effort_nm2_s
     return (
-        metrics.settling_time_s < LINEAR_SETTLING_S
+        metrics.step.settling_time_s < LINEAR_SETTLING_S
         and abs(tracking - 1.0) < LINEAR_MATCH
         and abs(effort - 1.0) < LINEAR_MATCH
     )
@@ -407,8 +398,8 @@ def _big_step(params: Params, metrics: Metrics) -> bool:
     return (
         abs(params.step_rad) >= BIG_STEP_RAD
         and params.torque_limit_nm <= 20.0
-        and abs(metrics.steady_state_error_rad) < BIG_STEP_ERROR_RAD
-        and metrics.overshoot_pct < OVERSHOOT_PCT
+        and abs(metrics.step.steady_state_error) < BIG_STEP_ERROR_RAD
+        and metrics.step.overshoot_pct < OVERSHOOT_PCT
     )
 
 
@@ -509,14 +500,15 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     _title(
         angle_axes,
         (
-            f"settling {metrics.settling_time_s:.3f} s, overshoot {metrics.overshoot_pct:.1f} %, "
-            f"error {metrics.steady_state_error_rad:+.4f} rad · {_passed(run)}"
+            f"settling {metrics.step.settling_time_s:.3f} s, overshoot "
+            f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad · "
+            f"{_passed(run)}"
         ),
     )
     _draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
     _draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
     _draw_trade_off(trade_axes, curve, metrics)
-    figure.suptitle(_gain_title(metrics.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    figure.suptitle(_gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(

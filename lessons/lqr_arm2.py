@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
@@ -13,9 +13,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from lab.analysis.step_metrics import step_metrics
-from lab.lesson import Challenge, Lesson, LessonRun
+from lab.analysis.step_metrics import StepMetrics, step_metrics
+from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider
+from lab.results import flattened
 from lab.sim.disturbances import Push
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
@@ -27,6 +28,7 @@ from lessons._lqr_common import (
     LOST_CONTROL,
     STEP_TIME_S,
     Design,
+    DesignReport,
     FloatArray,
     _apply_design,
     _asset_model,
@@ -40,7 +42,6 @@ from lessons._lqr_common import (
     _toggle,
     design_lqr,
     design_report,
-    step_report,
 )
 from lessons.lqr import NARRATIVE
 
@@ -161,33 +162,18 @@ class ArmMetrics:
     """The design, the shoulder's step, and the push (deviations from the pre-push position).
 
     Attributes:
-        K: LQR gain, 2 × 4 [N·m/rad | N·m·s/rad], columns (q1, q2, q̇1, q̇2).
-        reference_gain: N̄, 2 × 2 [N·m/rad].
-        closed_loop_poles, open_loop_poles: As [re, im] [rad/s].
-        rise_time_s … iae: The shoulder's step, up to the push; peak torque over both motors.
+        design: K (2 × 4 [N·m/rad | N·m·s/rad], columns (q1, q2, q̇1, q̇2)), N̄ (2 × 2
+            [N·m/rad]) and the poles as [re, im] [rad/s] (in the JSON: its keys at the top level).
+        step: The shoulder's step, up to the push; its peak input is over both motors (in the
+            JSON: the step keys).
         elbow_step_deviation_rad: Largest |elbow − elbow q0| during the step (the coupling).
-        shoulder_peak_deviation_rad, elbow_peak_deviation_rad: Largest deviation after the
-            push [rad].
-        recovery_time_s: From the push until every joint stays within RECOVERY_BAND_RAD [s].
-        push_extra_torque_nm: Largest |τ − τ before the push| of either motor after the push:
-            the torque spent against it [N·m].
+        push: What the push did (in the JSON: its keys at the top level).
     """
 
-    K: list[list[float]]
-    reference_gain: list[list[float]]
-    closed_loop_poles: list[list[float]]
-    open_loop_poles: list[list[float]]
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    design: DesignReport = field(metadata=flattened())
+    step: StepMetrics = field(metadata=joint_step_keys())
     elbow_step_deviation_rad: float
-    shoulder_peak_deviation_rad: float
-    elbow_peak_deviation_rad: float
-    recovery_time_s: float
-    push_extra_torque_nm: float
+    push: PushResponse = field(metadata=flattened())
 
 
 def arm_design(model: mujoco.MjModel, params: ArmParams) -> Design:
@@ -286,19 +272,14 @@ def measure_arm(params: ArmParams, result: SimulationResult) -> ArmMetrics:
     design = arm_design(_asset_model(ARM_MODEL_FILE), params)
     trace = result.trace
     window = (trace.t_s >= STEP_TIME_S) & (trace.t_s < PUSH_TIME_S)
-    step, elbow = None, math.nan
+    step, elbow = StepMetrics.not_measured(), math.nan
     if not result.diverged and np.count_nonzero(window) >= 10:
         t, q, tau = trace.t_s[window], trace.q[window], trace.tau[window]
         target, start = params.shoulder_q0_rad + params.step_rad, params.shoulder_q0_rad
         step = step_metrics(t, q[:, 0], target, u=tau, step_time_s=STEP_TIME_S, y_initial=start)
         elbow = float(np.max(np.abs(q[:, 1] - params.elbow_q0_rad)))
     push = PushResponse(*(math.nan,) * 4) if result.diverged else push_response(params, trace)
-    return ArmMetrics(
-        **design_report(design)._asdict(),
-        **step_report(step)._asdict(),
-        elbow_step_deviation_rad=elbow,
-        **push._asdict(),
-    )
+    return ArmMetrics(design_report(design), step, elbow, push)
 
 
 #: The challenges need a push at least this big [N·m].
@@ -312,16 +293,16 @@ def _stiff_hold(params: ArmParams, metrics: ArmMetrics) -> bool:
     return (
         abs(params.push_torque_nm) >= CHALLENGE_PUSH_NM
         and params.torque_limit_nm <= 20.0
-        and metrics.shoulder_peak_deviation_rad < STIFF_BOUND_RAD
-        and metrics.elbow_peak_deviation_rad < STIFF_BOUND_RAD
+        and metrics.push.shoulder_peak_deviation_rad < STIFF_BOUND_RAD
+        and metrics.push.elbow_peak_deviation_rad < STIFF_BOUND_RAD
     )
 
 
 def _quick_recovery(params: ArmParams, metrics: ArmMetrics) -> bool:
     return (
         abs(params.push_torque_nm) >= CHALLENGE_PUSH_NM
-        and metrics.recovery_time_s < QUICK_RECOVERY_S
-        and metrics.push_extra_torque_nm < QUICK_EXTRA_TORQUE_NM
+        and metrics.push.recovery_time_s < QUICK_RECOVERY_S
+        and metrics.push.push_extra_torque_nm < QUICK_EXTRA_TORQUE_NM
     )
 
 
@@ -344,7 +325,7 @@ ARM_CHALLENGES = (
 )
 
 
-def _draw_push(axes: Axes, trace: Trace, metrics: ArmMetrics) -> None:
+def _draw_push(axes: Axes, trace: Trace, push: PushResponse) -> None:
     """Deviation from the pre-push position around the push [mrad], with the recovery band."""
     before = (trace.t_s >= PUSH_TIME_S - BEFORE_PUSH_WINDOW_S) & (trace.t_s < PUSH_TIME_S)
     shown = trace.t_s >= PUSH_TIME_S - BEFORE_PUSH_WINDOW_S
@@ -357,13 +338,13 @@ def _draw_push(axes: Axes, trace: Trace, metrics: ArmMetrics) -> None:
                 trace.t_s[shown], deviation[:, j], color=ANGLE_COLORS[j], linewidth=1.3, label=name
             )
         axes.legend(loc="upper right", fontsize=7, frameon=False)
-    if math.isfinite(metrics.recovery_time_s):
-        axes.axvline(PUSH_TIME_S + metrics.recovery_time_s, color="#2ca02c", linewidth=1.0)
+    if math.isfinite(push.recovery_time_s):
+        axes.axvline(PUSH_TIME_S + push.recovery_time_s, color="#2ca02c", linewidth=1.0)
     axes.axvline(PUSH_TIME_S, color=CURRENT_COLOR, linewidth=1.0, alpha=0.6)
-    peaks = 1e3 * np.array([metrics.shoulder_peak_deviation_rad, metrics.elbow_peak_deviation_rad])
+    peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
     _title(
         axes,
-        f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {metrics.recovery_time_s:.2f} s",
+        f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s",
     )
     axes.set_ylabel("q − q before [mrad]", fontsize=8)
     axes.set_xlabel("time [s]", fontsize=8)
@@ -396,14 +377,14 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
     _title(
         angle_axes,
         (
-            f"shoulder step: settling {metrics.settling_time_s:.3f} s, overshoot "
-            f"{metrics.overshoot_pct:.1f} % · {_passed(run)}"
+            f"shoulder step: settling {metrics.step.settling_time_s:.3f} s, overshoot "
+            f"{metrics.step.overshoot_pct:.1f} % · {_passed(run)}"
         ),
     )
     _draw_torque(torque_axes, trace, params.torque_limit_nm, JOINT_NAMES)
     _draw_poles(poles_figure, design)
-    _draw_push(push_axes, trace, metrics)
-    figure.suptitle(_gain_title(metrics.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    _draw_push(push_axes, trace, metrics.push)
+    figure.suptitle(_gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
 
 
 LESSON: Lesson[ArmParams, ArmMetrics] = Lesson(

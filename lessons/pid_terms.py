@@ -50,16 +50,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 from matplotlib.figure import Figure
 
-from lab.analysis.step_metrics import step_metrics
+from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.gravity import GravityCompensatedPid, GravityModel
 from lab.controllers.pid import Pid, PidGains, PidOptions
-from lab.lesson import Challenge, Lesson, LessonRun, step_metric_fields
+from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider, toggle
 from lab.plots.step_response import draw_step_response
 from lab.sim.disturbances import Disturbance, PayloadChange, Push, TorqueStep
@@ -212,15 +212,16 @@ class Params:
 
 @dataclass(frozen=True)
 class Metrics:
-    """What the lesson measures on the step (times from the step, at STEP_TIME_S)."""
+    """What the lesson measures on the step (times from the step, at STEP_TIME_S).
 
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
-    final_angle_rad: float
+    Attributes:
+        step: The joint's step (in the JSON: the step keys and ``final_angle_rad``).
+        peak_derivative_term_nm: Largest |D term| from the step on (the kick) [N·m].
+        torque_rms_nm: RMS torque from the step on [N·m].
+        derivative_rms_nm: RMS of the D term after the transient (its noise) [N·m].
+    """
+
+    step: StepMetrics = field(metadata=joint_step_keys(final_angle_rad="final_value"))
     peak_derivative_term_nm: float
     torque_rms_nm: float
     derivative_rms_nm: float
@@ -328,7 +329,7 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     end = params.disturbance_time_s if disturbances(params) else math.inf
     window = trace.t_s < end
     if result.diverged or np.count_nonzero(window & (trace.t_s >= STEP_TIME_S)) < 10:
-        return Metrics(*(math.nan,) * 10)
+        return Metrics(StepMetrics.not_measured(), math.nan, math.nan, math.nan)
     t, q, tau = trace.t_s[window], trace.q[window, 0], trace.tau[window, 0]
     step = step_metrics(
         t, q, params.target_rad, u=tau, step_time_s=STEP_TIME_S, y_initial=START_RAD
@@ -338,8 +339,7 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     quiet = t[after] >= STEP_TIME_S + NOISE_WINDOW_START_S
     d_late = d_term[quiet] if np.any(quiet) else d_term
     return Metrics(
-        **step_metric_fields(step),
-        final_angle_rad=step.final_value,
+        step=step,
         peak_derivative_term_nm=float(np.max(np.abs(d_term))),
         torque_rms_nm=float(np.sqrt(np.mean(tau[after] ** 2))),
         derivative_rms_nm=float(np.sqrt(np.mean(d_late**2))),
@@ -347,11 +347,12 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
 
 
 def _fast_and_gentle(params: Params, metrics: Metrics) -> bool:
+    step = metrics.step
     return (
         params.torque_limit_nm <= 10.0
-        and metrics.overshoot_pct < 5.0
-        and metrics.settling_time_s < 0.5
-        and abs(metrics.steady_state_error_rad) < 0.01
+        and step.overshoot_pct < 5.0
+        and step.settling_time_s < 0.5
+        and abs(step.steady_state_error) < 0.01
     )
 
 
@@ -359,15 +360,15 @@ def _no_sag(params: Params, metrics: Metrics) -> bool:
     return (
         not params.gravity_compensation
         and params.target_rad >= 0.75
-        and abs(metrics.steady_state_error_rad) < 0.002
-        and metrics.settling_time_s < 1.5
+        and abs(metrics.step.steady_state_error) < 0.002
+        and metrics.step.settling_time_s < 1.5
     )
 
 
 def _quiet_damping(params: Params, metrics: Metrics) -> bool:
     return (
         params.noise_std_rad >= 0.002
-        and metrics.overshoot_pct < 10.0
+        and metrics.step.overshoot_pct < 10.0
         and metrics.derivative_rms_nm < 1.0
     )
 
@@ -404,28 +405,12 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     ]
     if run.diverged and run.result.divergence is not None:
         notes.append(f"DIVERGED at {run.result.divergence.time_s:.2f} s")
-    from lab.analysis.step_metrics import StepMetrics
-
-    step = StepMetrics(
-        rise_time_s=metrics.rise_time_s,
-        overshoot_pct=metrics.overshoot_pct,
-        undershoot_pct=math.nan,
-        settling_time_s=metrics.settling_time_s,
-        peak_time_s=math.nan,
-        peak_value=math.nan,
-        steady_state_error=metrics.steady_state_error_rad,
-        peak_abs_input=metrics.peak_torque_nm,
-        iae=metrics.iae,
-        final_value=metrics.final_angle_rad,
-        initial_value=START_RAD,
-        step_size=metrics.final_angle_rad - START_RAD,
-    )
     p = run.params
     title = f"Kp = {p.kp:g} N·m/rad, Ki = {p.ki:g} N·m/(rad·s), Kd = {p.kd:g} N·m·s/rad"
     draw_step_response(
         figure,
         run.result.trace,
-        step,
+        metrics.step,
         step_time_s=STEP_TIME_S,
         torque_limit_nm=p.torque_limit_nm,
         title=title,

@@ -171,34 +171,36 @@ def toggle_step(simulation: Simulation, params: Params) -> None:
 
 
 def _fast_and_quiet(params: Params, metrics: Metrics) -> bool:
+    step = metrics.step
     return (
         params.use_observer
         and params.noise_std_rad >= 0.005
         and params.torque_limit_nm <= 10.0
-        and metrics.settling_time_s < 0.45
-        and metrics.overshoot_pct < 5.0
-        and metrics.peak_torque_nm < 8.0
+        and step.settling_time_s < 0.45
+        and step.overshoot_pct < 5.0
+        and step.peak_abs_input < 8.0
         and metrics.torque_noise_rms_nm < 0.05
     )
 
 
 def _above_the_horizontal(params: Params, metrics: Metrics) -> bool:
+    step = metrics.step
     return (
         params.use_observer
         and params.q0_rad >= 2.0
         and abs(params.step_rad) >= 0.2
         and params.noise_std_rad >= 0.001
         and params.torque_limit_nm <= 5.0
-        and metrics.settling_time_s < 1.0
-        and metrics.overshoot_pct < 5.0
-        and abs(metrics.steady_state_error_rad) < 0.01
+        and step.settling_time_s < 1.0
+        and step.overshoot_pct < 5.0
+        and abs(step.steady_state_error) < 0.01
     )
 
 
 def _linear_enough(params: Params, metrics: Metrics) -> bool:
     return (
         abs(params.step_rad) >= 0.5
-        and metrics.settling_time_s < 1.0
+        and metrics.step.settling_time_s < 1.0
         and metrics.prediction_rms_error_rad < 0.02 * abs(params.step_rad)
     )
 

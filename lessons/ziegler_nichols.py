@@ -74,12 +74,7 @@ from matplotlib.figure import Figure
 
 from lab.controllers.gravity import OperatingPointPid
 from lab.controllers.pid import PidOptions
-from lab.lesson import (
-    Challenge,
-    Lesson,
-    LessonRun,
-    step_metric_fields,
-)
+from lab.lesson import Challenge, Lesson, LessonRun
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 from lab.tuning import (
@@ -95,13 +90,13 @@ from lessons._ziegler_nichols_model import (
     STEP_TIME_S,
     Metrics,
     Params,
-    _json_ready,
+    RingingStep,
     _operating_point_pid,
     fopdt_model,
     model_gains,
     plant_of,
+    ringing_step,
     rule_gains,
-    step_summary,
     ultimate_model,
 )
 
@@ -172,11 +167,11 @@ def measure(
     q0 = params.operating_angle_rad
     trace = result.trace
     if result.diverged or np.count_nonzero(trace.t_s >= STEP_TIME_S) < 10:
-        step = {**step_metric_fields(None), "decay_ratio": math.nan, "peak_ratio": math.nan}
+        response = RingingStep.not_measured()
     else:
-        step = step_summary(trace, STEP_TIME_S, q0, q0 + params.step_rad)
+        response = ringing_step(trace, STEP_TIME_S, q0, q0 + params.step_rad)
     ku = tu = math.nan
-    compared: dict[str, dict[str, float | None]] = {}
+    compared: dict[str, RingingStep] = {}
     if params.measure_on_sim:
         relay = run_relay(params)
         ku, tu = relay.ku, relay.tu
@@ -185,17 +180,14 @@ def measure(
             report = progress
             report(0.1)
             rules_progress = lambda fraction: report(0.1 + 0.9 * fraction)  # noqa: E731
-        compared = {
-            rule: _json_ready(summary)
-            for rule, (summary, _) in compare(params, rules_progress).items()
-        }
+        compared = {rule: step for rule, (step, _) in compare(params, rules_progress).items()}
     return Metrics(
-        **step,
+        response,
         ku_model=ku_model,
         tu_model=tu_model,
         ku=ku,
         tu=tu,
-        gains={rule: dataclasses.asdict(g) for rule, g in gains.items()},
+        gains=gains,
         rule_metrics=compared,
     )
 
@@ -207,13 +199,14 @@ def _ku_by_hand(params: Params, metrics: Metrics) -> bool:
     return (
         params.rule == "manual_p"
         and abs(params.kp / metrics.ku_model - 1.0) <= 0.10
-        and 0.98 <= metrics.peak_ratio <= 1.02
+        and 0.98 <= metrics.response.peak_ratio <= 1.02
     )
 
 
 def _quarter_decay(params: Params, metrics: Metrics) -> bool:
-    reached = abs(metrics.steady_state_error_rad) < 0.15 * params.step_rad
-    return params.rule != "manual_p" and reached and 0.15 <= metrics.decay_ratio <= 0.35
+    response = metrics.response
+    reached = abs(response.step.steady_state_error) < 0.15 * params.step_rad
+    return params.rule != "manual_p" and reached and 0.15 <= response.decay_ratio <= 0.35
 
 
 CHALLENGES = (
@@ -247,11 +240,11 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     torque.set_ylabel("torque [N·m]")
     torque.set_xlabel("time [s]")
     lines = [
-        f"{rule:14s} kp {g['kp']:.3g}  ki {g['ki']:.3g}  kd {g['kd']:.3g}"
-        for rule, g in m.gains.items()
+        f"{rule:14s} kp {g.kp:.3g}  ki {g.ki:.3g}  kd {g.kd:.3g}" for rule, g in m.gains.items()
     ]
     passed = sum(c.passed for c in run.challenges)
-    lines.append(f"decay ratio {m.decay_ratio:.2f}, peak ratio {m.peak_ratio:.2f}")
+    response = m.response
+    lines.append(f"decay ratio {response.decay_ratio:.2f}, peak ratio {response.peak_ratio:.2f}")
     lines.append(f"challenges {passed}/{len(run.challenges)} passed")
     angle.text(
         0.01,

@@ -131,8 +131,10 @@ def test_the_lessons_margins_are_python_controls_on_the_same_loop(
         warnings.simplefilter("ignore")
         loop = python_control_loop(plant_of(p), _gains(p), p.derivative_cutoff_hz)
         gm, pm, _, w_pc, w_gc, _ = control.stability_margins(loop)
-    assert (m.gain_margin_ratio, m.phase_margin_deg) == pytest.approx((gm, pm), rel=1e-4)
-    assert (m.phase_crossover_rad_s, m.gain_crossover_rad_s) == pytest.approx(
+    assert (m.margins.gain_margin_ratio, m.margins.phase_margin_deg) == pytest.approx(
+        (gm, pm), rel=1e-4
+    )
+    assert (m.margins.phase_crossover_rad_s, m.margins.gain_crossover_rad_s) == pytest.approx(
         (w_pc, w_gc), rel=1e-4
     )
 
@@ -191,13 +193,13 @@ def test_the_model_step_predicts_the_sims_overshoot_and_it_falls_as_pm_rises(
 ) -> None:
     low, high = runs["defaults"].metrics, runs["passing"].metrics
     for m in (low, high):
-        assert m.overshoot_pct == pytest.approx(m.model_overshoot_pct, abs=1.0), (
-            f"sim {m.overshoot_pct:.1f} % vs model {m.model_overshoot_pct:.1f} %"
+        assert m.step.overshoot_pct == pytest.approx(m.model_overshoot_pct, abs=1.0), (
+            f"sim {m.step.overshoot_pct:.1f} % vs model {m.model_overshoot_pct:.1f} %"
         )
-    assert low.phase_margin_deg < 30 and high.phase_margin_deg >= PM_GOAL_DEG
-    assert 45 <= low.overshoot_pct <= 65 and 25 <= high.overshoot_pct <= 35, (
-        f"PM {low.phase_margin_deg:.0f}° → {low.overshoot_pct:.0f} %, "
-        f"PM {high.phase_margin_deg:.0f}° → {high.overshoot_pct:.0f} % (the narrative's numbers)"
+    assert low.margins.phase_margin_deg < 30 and high.margins.phase_margin_deg >= PM_GOAL_DEG
+    assert 45 <= low.step.overshoot_pct <= 65 and 25 <= high.step.overshoot_pct <= 35, (
+        f"PM {low.margins.phase_margin_deg:.0f}° → {low.step.overshoot_pct:.0f} %, "
+        f"PM {high.margins.phase_margin_deg:.0f}° → {high.step.overshoot_pct:.0f} % (the narrative's numbers)"
     )
 
 
@@ -207,17 +209,24 @@ def margins_of(**changes: Any) -> Any:
 
 def test_what_to_try_kd_buys_phase_kp_buys_bandwidth_and_lag_costs_gain_margin() -> None:
     base, more_kd, more_kp = margins_of(), margins_of(kd=4.0), margins_of(kp=80.0)
-    assert more_kd.phase_margin_deg > base.phase_margin_deg, "Kd raises the PM"
-    assert more_kd.overshoot_pct < base.overshoot_pct, "and lowers the overshoot"
-    assert more_kp.gain_crossover_hz > base.gain_crossover_hz, "Kp pushes the crossover up"
-    assert more_kp.bandwidth_hz > base.bandwidth_hz and more_kp.gain_margin_db < base.gain_margin_db
+    assert more_kd.margins.phase_margin_deg > base.margins.phase_margin_deg, "Kd raises the PM"
+    assert more_kd.step.overshoot_pct < base.step.overshoot_pct, "and lowers the overshoot"
+    assert more_kp.margins.gain_crossover_hz > base.margins.gain_crossover_hz, (
+        "Kp pushes the crossover up"
+    )
+    assert (
+        more_kp.margins.bandwidth_hz > base.margins.bandwidth_hz
+        and more_kp.margins.gain_margin_db < base.margins.gain_margin_db
+    )
     for slower in (
         margins_of(derivative_cutoff_hz=10.0),
         margins_of(actuator_lag_s=0.03),
         margins_of(measurement_delay_s=0.015),
     ):
-        assert slower.phase_crossover_hz < base.phase_crossover_hz, "the phase crossover drops"
-        assert slower.gain_margin_db < base.gain_margin_db, "and the GM with it"
+        assert slower.margins.phase_crossover_hz < base.margins.phase_crossover_hz, (
+            "the phase crossover drops"
+        )
+        assert slower.margins.gain_margin_db < base.margins.gain_margin_db, "and the GM with it"
 
 
 def test_a_derivative_kick_that_saturates_the_motor_takes_the_sim_off_the_linear_model() -> None:
@@ -229,13 +238,15 @@ def test_a_derivative_kick_that_saturates_the_motor_takes_the_sim_off_the_linear
     assert 10.0 * alpha * 0.02 / H == pytest.approx(111.4, abs=0.1), "the kick Kd·α·Δr/h [N·m]"
     peak = np.max(np.abs(big.result.trace.tau_command))
     assert peak > 50.0, f"the command {peak:.0f} N·m should pass the motor's 50 N·m"
-    gap = big.metrics.overshoot_pct - big.metrics.model_overshoot_pct
+    gap = big.metrics.step.overshoot_pct - big.metrics.model_overshoot_pct
     assert gap < -OVERSHOOT_AGREEMENT_PCT, f"sim vs model overshoot differ by {gap:.1f} points"
-    assert (big.metrics.overshoot_pct, big.metrics.model_overshoot_pct) == pytest.approx(
+    assert (big.metrics.step.overshoot_pct, big.metrics.model_overshoot_pct) == pytest.approx(
         (54, 76), abs=1.5
     ), "the narrative's numbers"
     assert np.max(np.abs(small.result.trace.tau_command)) < 50.0
-    assert small.metrics.overshoot_pct == pytest.approx(small.metrics.model_overshoot_pct, abs=1.0)
+    assert small.metrics.step.overshoot_pct == pytest.approx(
+        small.metrics.model_overshoot_pct, abs=1.0
+    )
 
 
 def test_an_unstable_loop_is_reported_and_not_chirped() -> None:
@@ -255,7 +266,10 @@ def test_the_report_draws_the_bode_chart_beside_the_step_with_units(
     assert "angle from q0 [deg]" in labels
     texts = " ".join(t.get_text() for axes in figure.axes for t in axes.texts)
     m = headless_run.metrics
-    assert f"PM {m.phase_margin_deg:.1f}°" in texts and f"GM {m.gain_margin_db:.1f} dB" in texts
+    assert (
+        f"PM {m.margins.phase_margin_deg:.1f}°" in texts
+        and f"GM {m.margins.gain_margin_db:.1f} dB" in texts
+    )
     assert figure_to_rgb(figure).shape == (500, 800, 3)
     save_figure(figure, "/tmp/frequency_response_report.png")
 

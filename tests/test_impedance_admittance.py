@@ -17,6 +17,7 @@ import pytest
 
 from lab.lesson import STEP_METRIC_KEYS, LessonRun, run_lesson
 from lab.plots import new_figure, save_figure
+from lab.results import to_json
 from lab.sim.assets import load_model
 from lab.sim.environment import joint_angles_at
 from lab.sim.trace import Trace
@@ -361,7 +362,9 @@ def test_json_reports_stiffness_damping_and_the_comparison_for_each_controller(
     save_figure(figure, "/tmp/impedance_admittance_report.png")
     experiment = LESSON.experiments[0]
     result = experiment.run(params, lambda fraction: None)
-    assert result.summary == lesson_run.metrics.comparison, "the experiment is the same comparison"
+    assert result.summary == to_json(lesson_run.metrics.comparison), (
+        "the experiment is the same comparison"
+    )
     assert "stable" in result.markdown and "|" in result.markdown
     figure = new_figure()
     experiment.draw(figure, result)

@@ -167,18 +167,18 @@ def test_the_json_poles_are_the_eigenvalues_of_a_minus_b_k(lesson: Lesson[Any, A
 def test_the_default_joint_is_open_loop_unstable_and_lqr_stabilises_it(
     default_run: LessonRun[Params, Any],
 ) -> None:
-    open_loop = default_run.metrics.open_loop_poles
+    open_loop = default_run.metrics.design.open_loop_poles
     assert max(re for re, _ in open_loop) > 0, f"q0 = 2.5 rad is above the horizontal: {open_loop}"
     assert not default_run.diverged, "the LQR loop should hold the joint up there"
 
 
 def test_scaling_q_and_r_together_leaves_the_gain_unchanged() -> None:
-    base = run_lesson(LESSON, Params(), duration_s=0.2).metrics.K
+    base = run_lesson(LESSON, Params(), duration_s=0.2).metrics.design.K
     scaled = run_lesson(
         LESSON,
         Params(log10_q_angle=3.0, log10_q_velocity=1.0, log10_r_torque=1.0),
         duration_s=0.2,
-    ).metrics.K
+    ).metrics.design.K
     np.testing.assert_allclose(scaled, base, rtol=1e-7, err_msg="only the ratio Q/R sets K")
 
 
@@ -267,14 +267,14 @@ def test_raising_q_over_r_shortens_settling_and_raises_peak_torque_on_the_sim() 
 def test_a_big_step_sags_by_the_error_where_the_linear_law_balances_gravity() -> None:
     lesson_run = joint_run(step_rad=0.6, torque_limit_nm=20.0)
     params, metrics = lesson_run.params, lesson_run.metrics
-    K_q, N = metrics.K[0][0], metrics.reference_gain[0][0]
+    K_q, N = metrics.design.K[0][0], metrics.design.reference_gain[0][0]
     q0, step = params.q0_rad, params.step_rad
 
     def net_torque(q: float) -> float:  # τ0 + N̄ s − K_q (q − q0) − m g l sin q, at rest
         return MGL * math.sin(q0) + N * step - K_q * (q - q0) - MGL * math.sin(q)
 
     expected = q0 + step - brentq(net_torque, q0, q0 + 2 * step)
-    measured = metrics.steady_state_error_rad
+    measured = metrics.step.steady_state_error
     assert abs(expected) > 0.02, "a 0.6 rad step should sag visibly"
     assert measured == pytest.approx(expected, rel=0.02), (
         f"the joint should rest where the linear law balances sin-gravity: error "
@@ -309,9 +309,11 @@ def test_the_arm_stays_within_the_stated_bound_after_the_push_and_recovers_in_ti
         f"{lqr_arm2.RECOVERY_TIME_BOUND_S} s after the push the arm should be back within "
         f"{lqr_arm2.RECOVERY_BAND_RAD * 1000:g} mrad; still {deviation[late].max() * 1000:.2f} mrad off"
     )
-    assert metrics.recovery_time_s < lqr_arm2.RECOVERY_TIME_BOUND_S, f"{metrics.recovery_time_s} s"
+    assert metrics.push.recovery_time_s < lqr_arm2.RECOVERY_TIME_BOUND_S, (
+        f"{metrics.push.recovery_time_s} s"
+    )
     np.testing.assert_allclose(
-        [metrics.shoulder_peak_deviation_rad, metrics.elbow_peak_deviation_rad], peak
+        [metrics.push.shoulder_peak_deviation_rad, metrics.push.elbow_peak_deviation_rad], peak
     )
 
 

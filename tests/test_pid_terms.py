@@ -68,7 +68,7 @@ def test_p_control_sags_by_the_error_where_kp_e_balances_gravity() -> None:
     kp, target = 20.0, 1.0
     lesson_run = run(kp=kp, ki=0.0, kd=3.0, target_rad=target)
     expected = p_only_error(kp, target, MGL)
-    measured = lesson_run.metrics.steady_state_error_rad
+    measured = lesson_run.metrics.step.steady_state_error
     assert measured == pytest.approx(expected, rel=0.02), (
         f"P control alone holds the joint where Kp·e = m g l sin q: e = {expected:.4f} rad "
         f"for Kp = {kp}; measured {measured:.4f} rad"
@@ -77,13 +77,13 @@ def test_p_control_sags_by_the_error_where_kp_e_balances_gravity() -> None:
 
 def test_adding_ki_removes_the_sag() -> None:
     lesson_run = run(duration_s=4.0, kp=20.0, ki=40.0, kd=3.0)
-    error = lesson_run.metrics.steady_state_error_rad
+    error = lesson_run.metrics.step.steady_state_error
     assert abs(error) < 1e-3, f"an integral term should remove the sag: |e| = {abs(error):.2e} rad"
 
 
 def test_gravity_compensation_removes_the_sag_without_ki() -> None:
     lesson_run = run(kp=20.0, ki=0.0, kd=3.0, gravity_compensation=True)
-    error = lesson_run.metrics.steady_state_error_rad
+    error = lesson_run.metrics.step.steady_state_error
     assert abs(error) < 1e-3, (
         f"with g(q) fed forward, P control needs no integral: |e| = {abs(error):.2e} rad"
     )
@@ -114,8 +114,8 @@ def test_a_payload_unknown_to_the_gravity_model_brings_the_sag_back() -> None:
 def test_raising_kp_shortens_the_rise_time_and_raises_the_overshoot() -> None:
     gains = [10.0, 20.0, 40.0, 80.0]
     runs = [run(kp=kp, torque_limit_nm=50.0) for kp in gains]
-    rise = [r.metrics.rise_time_s for r in runs]
-    overshoot = [r.metrics.overshoot_pct for r in runs]
+    rise = [r.metrics.step.rise_time_s for r in runs]
+    overshoot = [r.metrics.step.overshoot_pct for r in runs]
     shown = ", ".join(
         f"Kp {k:g}: {t * 1000:.0f} ms / {o:.1f} %"
         for k, t, o in zip(gains, rise, overshoot, strict=True)
@@ -126,7 +126,7 @@ def test_raising_kp_shortens_the_rise_time_and_raises_the_overshoot() -> None:
 
 def test_raising_kd_lowers_the_overshoot() -> None:
     gains = [0.5, 1.0, 2.0, 3.0]
-    overshoot = [run(kd=kd).metrics.overshoot_pct for kd in gains]
+    overshoot = [run(kd=kd).metrics.step.overshoot_pct for kd in gains]
     shown = " → ".join(f"{o:.1f} %" for o in overshoot)
     assert is_monotone(overshoot, increasing=False), (
         f"overshoot should drop as Kd rises over {gains}: {shown}"
@@ -139,7 +139,7 @@ def test_anti_windup_lowers_the_overshoot_under_torque_saturation() -> None:
     clamped = run(anti_windup=True, **scenario)
     saturated = np.mean(np.abs(wound.result.trace.tau[:, 0]) >= 5.0 - 1e-9)
     assert saturated > 0.1, f"the motor should saturate for a while, not {saturated:.0%} of the run"
-    before, after = wound.metrics.overshoot_pct, clamped.metrics.overshoot_pct
+    before, after = wound.metrics.step.overshoot_pct, clamped.metrics.step.overshoot_pct
     assert after < before, f"anti-windup should lower the overshoot: {before:.1f} % → {after:.1f} %"
 
 
@@ -391,8 +391,8 @@ def test_gains_the_linear_model_calls_stable_keep_control(kp, ki, kd) -> None:
 
 
 def test_under_a_low_torque_limit_more_kp_stops_shortening_the_rise_time() -> None:
-    wide = [run(kp=kp, torque_limit_nm=50.0).metrics.rise_time_s for kp in (40.0, 80.0)]
-    tight = [run(kp=kp, torque_limit_nm=10.0).metrics.rise_time_s for kp in (40.0, 80.0)]
+    wide = [run(kp=kp, torque_limit_nm=50.0).metrics.step.rise_time_s for kp in (40.0, 80.0)]
+    tight = [run(kp=kp, torque_limit_nm=10.0).metrics.step.rise_time_s for kp in (40.0, 80.0)]
     assert wide[1] < 0.85 * wide[0], f"with 50 N·m, Kp 40 → 80 should shorten the rise time: {wide}"
     assert tight[1] > 0.9 * tight[0], (
         f"with 10 N·m the motor saturates; rise time barely changes: {tight}"

@@ -136,7 +136,7 @@ def test_the_observer_poles_are_the_requested_multiple_of_the_controller_poles(
 def test_a_small_step_settles_within_20_percent_of_4_over_zeta_wn(wn: float, zeta: float) -> None:
     lesson_run = run(wn_rad_s=wn, zeta=zeta, step_rad=0.05)
     expected = 4.0 / (zeta * wn)
-    measured = lesson_run.metrics.settling_time_s
+    measured = lesson_run.metrics.step.settling_time_s
     assert abs(measured - expected) < 0.2 * expected, (
         f"ωn = {wn} rad/s, ζ = {zeta}: a 0.05 rad step through the observer should settle "
         f"within 20 % of 4/(ζ ωn) = {expected:.3f} s, took {measured:.3f} s"
@@ -152,14 +152,14 @@ def test_with_the_observer_on_or_off_the_step_settles_alike_separation_principle
     assert estimated.metrics.closed_loop_poles == measured.metrics.closed_loop_poles, (
         "switching the observer must not change K"
     )
-    on, off = estimated.metrics.settling_time_s, measured.metrics.settling_time_s
+    on, off = estimated.metrics.step.settling_time_s, measured.metrics.step.settling_time_s
     assert abs(on - off) < 0.05 * off, (
         f"separation principle: the step should settle alike with the observer ({on:.3f} s) "
         f"and with the measured state ({off:.3f} s), within 5 %"
     )
-    assert abs(estimated.metrics.overshoot_pct - measured.metrics.overshoot_pct) < 1.0, (
-        f"and overshoot alike: {estimated.metrics.overshoot_pct:.2f} % vs "
-        f"{measured.metrics.overshoot_pct:.2f} %"
+    assert abs(estimated.metrics.step.overshoot_pct - measured.metrics.step.overshoot_pct) < 1.0, (
+        f"and overshoot alike: {estimated.metrics.step.overshoot_pct:.2f} % vs "
+        f"{measured.metrics.step.overshoot_pct:.2f} %"
     )
 
 
@@ -257,7 +257,7 @@ def test_the_sim_follows_the_linear_prediction_for_a_small_step_but_not_a_satura
     assert large.metrics.predicted_peak_torque_nm > limit, (
         f"the 0.8 rad step should ask for more than the {limit} N·m limit"
     )
-    assert large.metrics.peak_torque_nm == pytest.approx(limit), "and the motor saturates"
+    assert large.metrics.step.peak_abs_input == pytest.approx(limit), "and the motor saturates"
     assert large_error > 10 * small_error and large_error > 0.1, (
         f"saturated and far from q0 the sim should depart from the prediction: "
         f"{large_error:.1%} of the step RMS vs {small_error:.2%} for the small step"
@@ -269,14 +269,14 @@ def test_after_a_large_step_the_arm_rests_where_gravity_balances_the_linear_law(
     closed forms τ0 = m g l sin q0, N̄ = I ωn², K₁ = I ωn² − m g l cos q0."""
     q0, step, wn = 1.0, 0.3, 8.0
     scenario = dict(q0_rad=q0, step_rad=step, wn_rad_s=wn, noise_std_rad=0.0, torque_limit_nm=50.0)
-    measured = run(use_observer=False, **scenario).metrics.steady_state_error_rad
+    measured = run(use_observer=False, **scenario).metrics.step.steady_state_error
     k1, n_bar, tau0 = INERTIA * wn**2 - MGL * math.cos(q0), INERTIA * wn**2, MGL * math.sin(q0)
     rest = brentq(lambda dq: tau0 + n_bar * step - k1 * dq - MGL * math.sin(q0 + dq), 0.0, 1.0)
     assert measured == pytest.approx(step - rest, rel=0.02), (
         f"the linear law balances sin-gravity {step - rest:.4f} rad short of a {step} rad step "
         f"(negative: beyond it); measured {measured:.4f} rad"
     )
-    observed = run(use_observer=True, **scenario).metrics.steady_state_error_rad
+    observed = run(use_observer=True, **scenario).metrics.step.steady_state_error
     assert abs(observed) > 1.2 * abs(measured), (
         f"the observer's tangent model is wrong there too, so its biased estimate should add "
         f"to the error: {observed:.4f} rad vs {measured:.4f} rad with the measured state"

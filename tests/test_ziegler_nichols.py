@@ -67,8 +67,9 @@ def test_each_rules_gains_are_the_table_applied_to_the_models_ku_and_tu(
     gains = default_run.metrics.gains
     for rule, want in expected.items():
         want = want if isinstance(want, dict) else dataclasses.asdict(want)
-        assert gains[rule] == pytest.approx(want, rel=0.02, abs=1e-12), (
-            f"{rule}: the lesson's gains {gains[rule]} should be the table's {want} within 2 %"
+        got = dataclasses.asdict(gains[rule])
+        assert got == pytest.approx(want, rel=0.02, abs=1e-12), (
+            f"{rule}: the lesson's gains {got} should be the table's {want} within 2 %"
         )
     assert set(gains) == set(model_module.RULES), "one set of gains per rule"
 
@@ -83,10 +84,10 @@ def test_the_relay_experiment_measures_ku_and_tu_within_10_percent(margins) -> N
 
 def test_tyreus_luyben_overshoots_less_than_ziegler_nichols_pid() -> None:
     results = experiments_module.compare(DEFAULTS)
-    tl, zn = results["tyreus_luyben"][0], results["zn_pid"][0]
-    assert tl["overshoot_pct"] < zn["overshoot_pct"], (
+    tl, zn = results["tyreus_luyben"][0].step, results["zn_pid"][0].step
+    assert tl.overshoot_pct < zn.overshoot_pct, (
         f"Tyreus–Luyben detunes ZN, so it should overshoot less: "
-        f"TL {tl['overshoot_pct']:.1f} % vs ZN PID {zn['overshoot_pct']:.1f} %"
+        f"TL {tl.overshoot_pct:.1f} % vs ZN PID {zn.overshoot_pct:.1f} %"
     )
 
 
@@ -186,6 +187,6 @@ def test_cohen_coon_from_the_ringing_pendulums_fopdt_fit_rings_up_at_half_a_radi
     ku, _ = ultimate_model(plant_of(params))
     cohen_coon = model_gains(params)["cohen_coon"]
     assert cohen_coon.kp > ku, f"Cohen–Coon's Kp {cohen_coon.kp:.2f} should exceed Ku {ku:.2f} here"
-    ratios = {rule: summary["peak_ratio"] for rule, (summary, _) in compare(params).items()}
+    ratios = {rule: ringing.peak_ratio for rule, (ringing, _) in compare(params).items()}
     assert ratios["cohen_coon"] > 1.0, f"above Ku the loop should ring up: {ratios}"
     assert all(r < 1.0 for rule, r in ratios.items() if rule != "cohen_coon"), ratios
