@@ -26,7 +26,7 @@ from lab.sim.divergence import DivergenceLimits
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig
 from lab.sim.trace import Trace
-from lab.state_feedback import LqrDesign, lqr, reference_gain
+from lab.state_feedback_design import LqrDesign, lqr, reference_gain
 
 FloatArray = NDArray[np.float64]
 

@@ -20,7 +20,7 @@ from lab.parameters import slider, toggle
 from lab.sim.assets import load_model
 from lab.sim.simulation import SimulationConfig, SimulationResult
 from lab.sim.trace import Trace
-from lab.state_feedback import (
+from lab.state_feedback_design import (
     DesignError,
     Domain,
     ackermann,

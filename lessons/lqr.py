@@ -113,7 +113,7 @@ from lab.parameters import slider
 from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
-from lab.state_feedback import lqr
+from lab.state_feedback_design import lqr
 from lessons._lqr_common import (
     ANGLE_COLORS,
     CURRENT_COLOR,

@@ -11,7 +11,7 @@ from lab.linearization import linearize
 from lab.plots.pole_map import draw_pole_map
 from lab.plots.render import figure_to_rgb, new_figure
 from lab.sim import load_model
-from lab.state_feedback import lqr, poles_from_wn_zeta
+from lab.state_feedback_design import lqr, poles_from_wn_zeta
 
 OPEN_LOOP = np.array([3.7, -4.1])  # the joint above the horizontal [rad/s]
 CLOSED_LOOP = poles_from_wn_zeta(8.0, 0.7)

@@ -28,7 +28,7 @@ from lab.controllers.state_feedback import ObserverStateFeedback, StateFeedback
 from lab.errors import LabError
 from lab.linearization import LinearModel, linearize
 from lab.sim import Push, Simulation, SimulationConfig, StepReference, Trace, load_model
-from lab.state_feedback import (
+from lab.state_feedback_design import (
     DesignError,
     NotControllableError,
     NotObservableError,
@@ -500,7 +500,7 @@ PURE_RUN = textwrap.dedent(
     from lab.plots.render import new_figure, figure_to_rgb
     from lab.sim import Simulation, StepReference, load_model
     from lab.controllers.state_feedback import ObserverStateFeedback, StateFeedback
-    from lab.state_feedback import (discrete_poles, lqr, observer_gain, place_poles,
+    from lab.state_feedback_design import (discrete_poles, lqr, observer_gain, place_poles,
                                     poles_from_wn_zeta, reference_gain)
 
     model = load_model("joint.xml")

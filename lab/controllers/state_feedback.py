@@ -1,6 +1,6 @@
 """State-feedback controllers for the lab's simulation: full state, or through an observer.
 
-Designs (K, L, N̄) come from :mod:`lab.state_feedback`; these classes run them once per control
+Designs (K, L, N̄) come from :mod:`lab.state_feedback_design`; these classes run them once per control
 period as :class:`~lab.controllers.base.Controller` s, in deviation variables about the
 operating point (q0, τ0) the model was linearized at.
 """
@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lab.controllers.base import Command, Observation
 from lab.linearization import LinearModel
-from lab.state_feedback import DesignError, as_vector, shaped_matrix
+from lab.state_feedback_design import DesignError, as_vector, shaped_matrix
 
 FloatArray = NDArray[np.float64]
 
