@@ -21,7 +21,8 @@ from lab.sim.disturbances import Push
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lab.sim.trace import Trace
-from lessons._lqr_common import (
+from lessons.lqr import NARRATIVE
+from lessons.lqr.design import (
     ANGLE_COLORS,
     ARM_MODEL_FILE,
     CURRENT_COLOR,
@@ -43,7 +44,6 @@ from lessons._lqr_common import (
     design_lqr,
     design_report,
 )
-from lessons.lqr import NARRATIVE
 
 # -- the 2-link arm: holding an operating point against a push -------------------------------------
 

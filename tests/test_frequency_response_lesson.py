@@ -20,7 +20,8 @@ from test_frequency_response import python_control_loop
 from lab.errors import LabError
 from lab.lesson import LessonRun, run_lesson
 from lab.plots import figure_to_rgb, new_figure, save_figure
-from lessons._frequency_response_model import (
+from lessons.frequency_response import LESSON, apply_params, build_simulation
+from lessons.frequency_response.model import (
     BANDWIDTH_GOAL_HZ,
     GM_GOAL_DB,
     OVERSHOOT_AGREEMENT_PCT,
@@ -30,8 +31,7 @@ from lessons._frequency_response_model import (
     Params,
     plant_of,
 )
-from lessons._frequency_response_report import EXPERIMENTS
-from lessons.frequency_response import LESSON, apply_params, build_simulation
+from lessons.frequency_response.report import EXPERIMENTS
 
 H = 0.001
 #: A short chirp for the tests: resolved from about 0.5 Hz.

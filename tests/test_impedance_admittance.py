@@ -21,9 +21,9 @@ from lab.results import to_json
 from lab.sim.assets import load_model
 from lab.sim.environment import joint_angles_at
 from lab.sim.trace import Trace
-from lessons import _impedance_scenarios as sc
-from lessons._impedance_report import run_rows
 from lessons.impedance_admittance import LESSON, STIFF_WALL_N_M, Metrics, Params, build_simulation
+from lessons.impedance_admittance import scenarios as sc
+from lessons.impedance_admittance.report import run_rows
 
 MODEL = load_model("arm2.xml")
 

@@ -26,7 +26,8 @@ from lab.parameters import param_specs
 from lab.plots.render import figure_to_rgb, new_figure
 from lab.sim import load_model
 from lessons import LESSONS
-from lessons._pole_placement_model import (
+from lessons.pole_placement import LESSON
+from lessons.pole_placement.model import (
     STEP_TIME_S,
     Metrics,
     Params,
@@ -34,7 +35,6 @@ from lessons._pole_placement_model import (
     linear_prediction,
     replay_observer,
 )
-from lessons.pole_placement import LESSON
 
 H = 0.001  # control period [s]
 INERTIA, MGL = 0.26, 4.905  # the joint about its hinge [kg·m²], m g l [N·m]

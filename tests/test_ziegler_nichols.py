@@ -20,11 +20,11 @@ from lab.tuning import (
     ultimate_from_margins,
     ziegler_nichols,
 )
-from lessons import _ziegler_nichols_experiments as experiments_module
-from lessons import _ziegler_nichols_model as model_module
-from lessons._ziegler_nichols_experiments import EXPERIMENTS
-from lessons._ziegler_nichols_model import Params, plant_of
 from lessons.ziegler_nichols import LESSON
+from lessons.ziegler_nichols import experiments as experiments_module
+from lessons.ziegler_nichols import model as model_module
+from lessons.ziegler_nichols.experiments import EXPERIMENTS
+from lessons.ziegler_nichols.model import Params, plant_of
 
 DEFAULTS = Params()
 
@@ -180,8 +180,8 @@ def test_robot_lab_run_measures_ku_and_tu_on_the_sim_by_default() -> None:
 
 
 def test_cohen_coon_from_the_ringing_pendulums_fopdt_fit_rings_up_at_half_a_radian() -> None:
-    from lessons._ziegler_nichols_experiments import compare
-    from lessons._ziegler_nichols_model import model_gains, ultimate_model
+    from lessons.ziegler_nichols.experiments import compare
+    from lessons.ziegler_nichols.model import model_gains, ultimate_model
 
     params = Params()
     ku, _ = ultimate_model(plant_of(params))

@@ -89,7 +89,7 @@ from lab.lesson import Challenge, Lesson
 from lab.sim.divergence import DivergenceLimits
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig
-from lessons._pole_placement_model import (
+from lessons.pole_placement.model import (
     MODEL_FILE,
     STEP_TIME_S,
     Metrics,
@@ -98,7 +98,7 @@ from lessons._pole_placement_model import (
     design,
     measure,
 )
-from lessons._pole_placement_report import (
+from lessons.pole_placement.report import (
     draw_report,
 )
 

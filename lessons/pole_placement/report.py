@@ -16,7 +16,7 @@ from lab.plots.pole_map import draw_pole_map
 from lab.plots.render import register_blitter
 from lab.sim.assets import load_model
 from lab.sim.trace import Trace
-from lessons._pole_placement_model import (
+from lessons.pole_placement.model import (
     MODEL_FILE,
     FloatArray,
     Metrics,

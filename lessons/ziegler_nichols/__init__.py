@@ -81,12 +81,12 @@ from lab.tuning import (
     Relay,
 )
 from lab.tuning.joint_plant import LawController
-from lessons._ziegler_nichols_experiments import (
+from lessons.ziegler_nichols.experiments import (
     EXPERIMENTS,
     compare,
     run_relay,
 )
-from lessons._ziegler_nichols_model import (
+from lessons.ziegler_nichols.model import (
     STEP_TIME_S,
     Metrics,
     Params,

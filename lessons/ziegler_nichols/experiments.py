@@ -22,7 +22,7 @@ from lab.tuning import (
     relay_experiment,
     ultimate_gain_search,
 )
-from lessons._ziegler_nichols_model import (
+from lessons.ziegler_nichols.model import (
     COMPARE_DURATION_S,
     COMPARED,
     OPEN_LOOP_DURATION_S,

@@ -17,8 +17,8 @@ from lab.plots.contact import (
     draw_force_displacement,
     draw_tracking,
 )
-from lessons import _impedance_scenarios as sc
-from lessons._impedance_params import (
+from lessons.impedance_admittance import scenarios as sc
+from lessons.impedance_admittance.model import (
     STIFF_WALL_N_M,
     ComparisonRow,
     ContactOutcome,

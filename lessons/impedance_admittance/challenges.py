@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from lab.lesson import Challenge
-from lessons._impedance_params import Metrics, Params
+from lessons.impedance_admittance.model import Metrics, Params
 
 
 def _gentle_touch(params: Params, metrics: Metrics) -> bool:

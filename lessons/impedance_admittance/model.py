@@ -21,7 +21,7 @@ from lab.sim.environment import (
     damping_for_ratio,
     joint_angles_at,
 )
-from lessons import _impedance_scenarios as sc
+from lessons.impedance_admittance import scenarios as sc
 
 MODEL_FILE = "arm2.xml"
 CONTROLLERS = ("impedance", "admittance")

@@ -116,9 +116,9 @@ from lab.sim.environment import (
 )
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationConfig, SimulationResult
-from lessons import _impedance_scenarios as sc
-from lessons._impedance_challenges import CHALLENGES
-from lessons._impedance_params import (
+from lessons.impedance_admittance import scenarios as sc
+from lessons.impedance_admittance.challenges import CHALLENGES
+from lessons.impedance_admittance.model import (
     CONTROLLERS,
     LOST_CONTROL,
     MODEL_FILE,
@@ -136,7 +136,7 @@ from lessons._impedance_params import (
     nominal_model,
     scenario_of,
 )
-from lessons._impedance_report import (
+from lessons.impedance_admittance.report import (
     COMPARISON_HEADER,
     comparison_rows,
     draw_comparison,

@@ -27,7 +27,7 @@ from lab.results import to_json
 from lab.sim.simulation import ProgressCallback
 
 #: Control period h [s].
-from lessons._frequency_response_model import (
+from lessons.frequency_response.model import (
     CHART_RANGE_HZ,
     POINTS_PER_DECADE,
     STEP_TIME_S,

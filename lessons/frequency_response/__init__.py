@@ -90,7 +90,7 @@ from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation
 
 #: Control period h [s].
-from lessons._frequency_response_model import (
+from lessons.frequency_response.model import (
     BANDWIDTH_GOAL_HZ,
     DT_S,
     GM_GOAL_DB,
@@ -104,7 +104,7 @@ from lessons._frequency_response_model import (
     options_of,
     plant_of,
 )
-from lessons._frequency_response_report import (
+from lessons.frequency_response.report import (
     EXPERIMENTS,
     draw_report,
 )
