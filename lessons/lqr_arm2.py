@@ -31,18 +31,18 @@ from lessons.lqr.design import (
     Design,
     DesignReport,
     FloatArray,
-    _apply_design,
-    _asset_model,
-    _draw_poles,
-    _draw_torque,
-    _gain_title,
-    _layout,
-    _live_pushes,
-    _passed,
-    _title,
-    _toggle,
+    apply_design,
+    asset_model,
+    challenges_line,
     design_lqr,
     design_report,
+    draw_poles,
+    draw_torque,
+    gain_title,
+    live_pushes,
+    panel_title,
+    report_layout,
+    toggle_reference,
 )
 
 # -- the 2-link arm: holding an operating point against a push -------------------------------------
@@ -212,15 +212,15 @@ def apply_arm_params(simulation: Simulation, params: ArmParams) -> None:
     """Change a live simulation in place (as :func:`apply_params`); the scheduled push takes the
     new size, pushes from the browser's button are kept."""
     scheduled = arm_config_of(params)
-    pushes = scheduled.disturbances + _live_pushes(simulation, PUSH_TIME_S)
+    pushes = scheduled.disturbances + live_pushes(simulation, PUSH_TIME_S)
     config = dataclasses.replace(scheduled, disturbances=pushes)
     design = arm_design(simulation.nominal_model, params)
-    _apply_design(simulation, design, config, _arm_targets(params)[1])
+    apply_design(simulation, design, config, _arm_targets(params)[1])
 
 
 def toggle_arm_step(simulation: Simulation, params: ArmParams) -> None:
     """The "new step" button: step the shoulder between q0 and q0 + step."""
-    _toggle(simulation, *_arm_targets(params))
+    toggle_reference(simulation, *_arm_targets(params))
 
 
 def recovery_time(t_s: FloatArray, deviation: FloatArray, band: float) -> float:
@@ -269,7 +269,7 @@ def push_response(params: ArmParams, trace: Trace) -> PushResponse:
 
 def measure_arm(params: ArmParams, result: SimulationResult) -> ArmMetrics:
     """The design, the shoulder's step up to the push, and the push response."""
-    design = arm_design(_asset_model(ARM_MODEL_FILE), params)
+    design = arm_design(asset_model(ARM_MODEL_FILE), params)
     trace = result.trace
     window = (trace.t_s >= STEP_TIME_S) & (trace.t_s < PUSH_TIME_S)
     step, elbow = StepMetrics.not_measured(), math.nan
@@ -342,7 +342,7 @@ def _draw_push(axes: Axes, trace: Trace, push: PushResponse) -> None:
         axes.axvline(PUSH_TIME_S + push.recovery_time_s, color="#2ca02c", linewidth=1.0)
     axes.axvline(PUSH_TIME_S, color=CURRENT_COLOR, linewidth=1.0, alpha=0.6)
     peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
-    _title(
+    panel_title(
         axes,
         f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s",
     )
@@ -353,8 +353,8 @@ def _draw_push(axes: Axes, trace: Trace, push: PushResponse) -> None:
 def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> None:
     """Both joints' angles and torques, the pole map, and the push response close up."""
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    design = arm_design(_asset_model(ARM_MODEL_FILE), params)
-    angle_axes, torque_axes, poles_figure, push_axes = _layout(figure)
+    design = arm_design(asset_model(ARM_MODEL_FILE), params)
+    angle_axes, torque_axes, poles_figure, push_axes = report_layout(figure)
     base = np.array([params.shoulder_q0_rad, params.elbow_q0_rad])
     for j, name in enumerate(JOINT_NAMES):
         angle_axes.plot(
@@ -374,17 +374,17 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
         )
     angle_axes.set_ylabel("q − q0 [deg]", fontsize=8)
     angle_axes.legend(loc="lower right", fontsize=7, frameon=False, ncol=2)
-    _title(
+    panel_title(
         angle_axes,
         (
             f"shoulder step: settling {metrics.step.settling_time_s:.3f} s, overshoot "
-            f"{metrics.step.overshoot_pct:.1f} % · {_passed(run)}"
+            f"{metrics.step.overshoot_pct:.1f} % · {challenges_line(run)}"
         ),
     )
-    _draw_torque(torque_axes, trace, params.torque_limit_nm, JOINT_NAMES)
-    _draw_poles(poles_figure, design)
+    draw_torque(torque_axes, trace, params.torque_limit_nm, JOINT_NAMES)
+    draw_poles(poles_figure, design)
     _draw_push(push_axes, trace, metrics.push)
-    figure.suptitle(_gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    figure.suptitle(gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
 
 
 LESSON: Lesson[ArmParams, ArmMetrics] = Lesson(

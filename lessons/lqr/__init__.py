@@ -124,19 +124,19 @@ from lessons.lqr.design import (
     Design,
     DesignReport,
     FloatArray,
-    _apply_design,
-    _asset_model,
-    _draw_poles,
-    _draw_torque,
-    _gain_title,
-    _integral,
-    _layout,
-    _live_pushes,
-    _passed,
-    _title,
-    _toggle,
+    apply_design,
+    asset_model,
+    challenges_line,
     design_lqr,
     design_report,
+    draw_poles,
+    draw_torque,
+    gain_title,
+    integral,
+    live_pushes,
+    panel_title,
+    report_layout,
+    toggle_reference,
 )
 
 #: The narrative of both LQR lessons (the arm lesson shows it too).
@@ -275,14 +275,14 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
 def apply_params(simulation: Simulation, params: Params) -> None:
     """Change a live simulation in place: a new design (re-linearised at q0), torque limit and
     noise at once; pushes under way are kept; the reference moves to the new q0 or target."""
-    config = dataclasses.replace(config_of(params), disturbances=_live_pushes(simulation, None))
+    config = dataclasses.replace(config_of(params), disturbances=live_pushes(simulation, None))
     design = joint_design(simulation.nominal_model, params)
-    _apply_design(simulation, design, config, _joint_targets(params)[1])
+    apply_design(simulation, design, config, _joint_targets(params)[1])
 
 
 def toggle_step(simulation: Simulation, params: Params) -> None:
     """The "new step" button: step between q0 and q0 + step."""
-    _toggle(simulation, *_joint_targets(params))
+    toggle_reference(simulation, *_joint_targets(params))
 
 
 def step_costs(plant: LinearModel, K: FloatArray, step_rad: float) -> tuple[float, float]:
@@ -317,7 +317,7 @@ class TradeOffCurve(NamedTuple):
 
 def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES) -> TradeOffCurve:
     """The trade-off curve through the current design (linear, independent of the simulation)."""
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     plant = design.plant
     tracking, effort, poles = [], [], []
     for k in decades:
@@ -331,7 +331,7 @@ def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES
 
 def measure(params: Params, result: SimulationResult) -> Metrics:
     """The design, the step metrics and both costs, on the simulation and the linear loop."""
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     linear = step_costs(design.plant, design.lqr.K, params.step_rad)
     trace = result.trace
     after = trace.t_s >= STEP_TIME_S
@@ -357,7 +357,7 @@ def simulated_costs(
     """(∫ e² dt, ∫ (τ − τ∞)² dt) over the samples; τ∞ is the mean over the last 5 %."""
     final = t_s >= t_s[-1] - 0.05 * (t_s[-1] - t_s[0])
     tau_final = float(np.mean(tau_nm[final]))
-    return _integral((target_rad - q_rad) ** 2, t_s), _integral((tau_nm - tau_final) ** 2, t_s)
+    return integral((target_rad - q_rad) ** 2, t_s), integral((tau_nm - tau_final) ** 2, t_s)
 
 
 #: A step at least this big [rad] (both costs grow with its square: no easy way out).
@@ -470,16 +470,16 @@ def _draw_trade_off(axes: Axes, curve: TradeOffCurve, metrics: Metrics) -> None:
     )
     axes.set_xlabel("effort ∫(τ − τ∞)² dt [N²·m²·s]", fontsize=8)
     axes.set_ylabel("∫e² dt [rad²·s]", fontsize=8)
-    _title(axes, "trade-off: tracking against effort")
+    panel_title(axes, "trade-off: tracking against effort")
     axes.legend(loc="upper right", fontsize=7, frameon=False)
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Step response, torque, the pole map with the Q/R locus, and the trade-off curve."""
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     curve = trade_off_curve(params)
-    angle_axes, torque_axes, poles_figure, trade_axes = _layout(figure)
+    angle_axes, torque_axes, poles_figure, trade_axes = report_layout(figure)
     angle_axes.plot(
         trace.t_s,
         np.degrees(trace.q_ref[:, 0]),
@@ -497,18 +497,18 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     )
     angle_axes.set_ylabel("angle [deg]", fontsize=8)
     angle_axes.legend(loc="lower right", fontsize=7, frameon=False)
-    _title(
+    panel_title(
         angle_axes,
         (
             f"settling {metrics.step.settling_time_s:.3f} s, overshoot "
             f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad · "
-            f"{_passed(run)}"
+            f"{challenges_line(run)}"
         ),
     )
-    _draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
-    _draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
+    draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
+    draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
     _draw_trade_off(trade_axes, curve, metrics)
-    figure.suptitle(_gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    figure.suptitle(gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(

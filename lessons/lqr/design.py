@@ -85,7 +85,7 @@ def design_lqr(
 
 
 @functools.cache
-def _asset_model(file_name: str) -> mujoco.MjModel:
+def asset_model(file_name: str) -> mujoco.MjModel:
     """A shipped model, compiled once (read only: linearising and simulating copy it)."""
     return load_model(file_name)
 
@@ -99,7 +99,7 @@ def _pole_list(poles: ArrayLike) -> list[list[float]]:
     return [[float(p.real), float(p.imag)] for p in np.asarray(poles, dtype=complex)]
 
 
-def _integral(values: FloatArray, t_s: FloatArray) -> float:
+def integral(values: FloatArray, t_s: FloatArray) -> float:
     """Trapezoid-rule integral over the samples (0 for fewer than two)."""
     return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(t_s)))
 
@@ -130,7 +130,7 @@ def _retarget(simulation: Simulation, target: FloatArray) -> None:
         simulation.reference = StepReference(reference.position_rad(now), target, now)
 
 
-def _apply_design(
+def apply_design(
     simulation: Simulation, design: Design, config: SimulationConfig, stepped: FloatArray
 ) -> None:
     """Swap in a new design and plant config live; keep the reference's side of the step.
@@ -148,7 +148,7 @@ def _apply_design(
     _retarget(simulation, base if at_base else stepped)
 
 
-def _toggle(simulation: Simulation, base: FloatArray, stepped: FloatArray) -> None:
+def toggle_reference(simulation: Simulation, base: FloatArray, stepped: FloatArray) -> None:
     """Step the reference between ``base`` and ``stepped``."""
     now = simulation.time_s
     current = simulation.reference.position_rad(now)
@@ -156,7 +156,7 @@ def _toggle(simulation: Simulation, base: FloatArray, stepped: FloatArray) -> No
     simulation.reference = StepReference(current, destination, now)
 
 
-def _live_pushes(simulation: Simulation, scheduled_time_s: float | None) -> tuple[Push, ...]:
+def live_pushes(simulation: Simulation, scheduled_time_s: float | None) -> tuple[Push, ...]:
     """Pushes the browser's push button added (not the lesson's scheduled one)."""
     return tuple(
         d
@@ -175,7 +175,7 @@ CURRENT_COLOR = "#d62728"
 POLE_MAP_ZETAS = (0.5, 0.7)
 
 
-def _layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
+def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
     """Angle and torque on the left; a pole-map sub-figure and a fourth axes on the right."""
     figure.clear()
     figure.set_layout_engine(None)
@@ -202,13 +202,11 @@ def _layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
     return angle_axes, torque_axes, poles, other_axes
 
 
-def _title(axes: Axes, text: str) -> None:
+def panel_title(axes: Axes, text: str) -> None:
     axes.set_title(text, fontsize=8, loc="left")
 
 
-def _draw_poles(
-    figure: Figure, design: Design, locus: NDArray[np.complex128] | None = None
-) -> None:
+def draw_poles(figure: Figure, design: Design, locus: NDArray[np.complex128] | None = None) -> None:
     """Open- and closed-loop poles; the locus of the closed-loop poles as Q/R is scaled."""
     open_loop = np.linalg.eigvals(design.plant.A)
     closed_loop = design.lqr.closed_loop_poles
@@ -229,14 +227,14 @@ def _draw_poles(
             label="Q/R × 10^k",
             zorder=2,
         )
-    _title(axes, "poles [rad/s]")
+    panel_title(axes, "poles [rad/s]")
     axes.set_xlabel("")
     axes.set_ylabel("")
     axes.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
     figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
 
 
-def _draw_torque(axes: Axes, trace: Trace, limit_nm: float, names: Sequence[str]) -> None:
+def draw_torque(axes: Axes, trace: Trace, limit_nm: float, names: Sequence[str]) -> None:
     """The motor torques; a limit near them is drawn dotted."""
     for j, name in enumerate(names):
         axes.plot(trace.t_s, trace.tau[:, j], color=TORQUE_COLORS[j], linewidth=1.2, label=name)
@@ -250,18 +248,20 @@ def _draw_torque(axes: Axes, trace: Trace, limit_nm: float, names: Sequence[str]
     axes.set_ylim(low - pad, high + pad)
     axes.set_ylabel("torque [N·m]", fontsize=8)
     axes.set_xlabel("time [s]", fontsize=8)
-    _title(axes, f"motor torque (dotted: its ±{limit_nm:g} N·m limit)" if shown else "motor torque")
+    panel_title(
+        axes, f"motor torque (dotted: its ±{limit_nm:g} N·m limit)" if shown else "motor torque"
+    )
     if len(names) > 1:
         axes.legend(loc="center right", fontsize=7, frameon=False, ncol=len(names))
 
 
-def _passed(run: LessonRun[Any, Any]) -> str:
+def challenges_line(run: LessonRun[Any, Any]) -> str:
     passed = sum(c.passed for c in run.challenges)
     diverged = "  DIVERGED" if run.diverged else ""
     return f"challenges {passed}/{len(run.challenges)}{diverged}"
 
 
-def _gain_title(K: Sequence[Sequence[float]], params: Any) -> str:
+def gain_title(K: Sequence[Sequence[float]], params: Any) -> str:
     rows = "; ".join(", ".join(f"{k:.3g}" for k in row) for row in K)
     return (
         f"K = [{rows}]  from  Q_angle = 10^{params.log10_q_angle:g} /rad², "
