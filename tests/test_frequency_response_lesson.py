@@ -21,6 +21,7 @@ from lab.errors import LabError
 from lab.lesson import LessonRun, run_lesson
 from lab.plots import figure_to_rgb, new_figure, save_figure
 from lessons.frequency_response import LESSON, apply_params, build_simulation
+from lessons.frequency_response.experiments import EXPERIMENTS
 from lessons.frequency_response.model import (
     BANDWIDTH_GOAL_HZ,
     GM_GOAL_DB,
@@ -31,7 +32,6 @@ from lessons.frequency_response.model import (
     Params,
     plant_of,
 )
-from lessons.frequency_response.report import EXPERIMENTS
 
 H = 0.001
 #: A short chirp for the tests: resolved from about 0.5 Hz.

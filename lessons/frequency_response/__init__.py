@@ -88,8 +88,7 @@ from lab.lesson import (
 )
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation
-
-#: Control period h [s].
+from lessons.frequency_response.experiments import EXPERIMENTS
 from lessons.frequency_response.model import (
     BANDWIDTH_GOAL_HZ,
     DT_S,
@@ -104,10 +103,7 @@ from lessons.frequency_response.model import (
     options_of,
     plant_of,
 )
-from lessons.frequency_response.report import (
-    EXPERIMENTS,
-    draw_report,
-)
+from lessons.frequency_response.report import draw_report
 
 # -- the live arm --------------------------------------------------------------------------------
 

@@ -241,7 +241,7 @@ def loop_of(params: Params, sampled: bool = True) -> LoopModel:
 
 
 @functools.lru_cache(maxsize=256)
-def _margins(loop: LoopModel) -> LoopMargins:
+def cached_margins(loop: LoopModel) -> LoopMargins:
     return loop_margins(loop)
 
 
@@ -284,7 +284,7 @@ def measure_chirp(
     )
 
 
-def _t_at_dc_db(params: Params) -> float | None:
+def t_at_dc_db(params: Params) -> float | None:
     """|T(0)| [dB] the measured bandwidth is taken against: 0 dB with integral action (T(0) = 1
     whatever the plant); without it, the chirp's lowest good point."""
     return 0.0 if params.ki > 0 else None
@@ -315,12 +315,12 @@ def chirp_points(params: Params, estimate: FrequencyResponseEstimate) -> tuple[C
 
 def _model_phase_deg(loop: LoopModel, frequency_hz: np.ndarray) -> np.ndarray:
     """∠L [deg] on the branch of the chart's curve (unwrapped from the chart's first frequency)."""
-    grid = _chart_grid()
+    grid = chart_grid_hz()
     phase = unwrapped_phase_deg(loop.open_loop(2 * np.pi * grid))
     return np.interp(np.log(frequency_hz), np.log(grid), phase)
 
 
-def _chart_grid() -> np.ndarray:
+def chart_grid_hz() -> np.ndarray:
     return np.geomspace(*CHART_RANGE_HZ, 400)
 
 
@@ -329,8 +329,8 @@ def measure(
 ) -> Metrics:
     """The sim's step metrics, the model's margins; with ``measure_chirp`` also the chirp
     (reporting its progress, 0–1, through ``progress``)."""
-    margins = _margins(loop_of(params))
-    textbook = _margins(loop_of(params, sampled=False))
+    margins = cached_margins(loop_of(params))
+    textbook = cached_margins(loop_of(params, sampled=False))
     q0 = params.operating_angle_rad
     trace = result.trace
     after = trace.t_s >= STEP_TIME_S
@@ -353,7 +353,7 @@ def measure(
         chirp = ChirpMeasurement(
             estimate,
             chirp_points(params, estimate),
-            dense.closed_loop_bandwidth_hz(_t_at_dc_db(params)),
+            dense.closed_loop_bandwidth_hz(t_at_dc_db(params)),
             deviation,
         )
     return Metrics(step, model_metrics.overshoot_pct, margins, textbook, chirp)

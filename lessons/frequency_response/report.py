@@ -1,5 +1,4 @@
-"""The frequency-response lesson's report (Bode chart beside the step) and its chirp
-experiment."""
+"""The frequency-response lesson's report: the Bode chart beside the step."""
 
 from __future__ import annotations
 
@@ -9,37 +8,24 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from lab.analysis.chirp import FrequencyResponseEstimate, log_bands_hz
-from lab.errors import LabError
+from lab.analysis.chirp import FrequencyResponseEstimate
 from lab.lesson import (
-    Experiment,
-    ExperimentResult,
     LessonRun,
 )
 from lab.plots.bode import (
     BodeCurve,
     bode_layout,
     draw_bode,
-    draw_nyquist,
     heading,
 )
-from lab.results import to_json
-from lab.sim.simulation import ProgressCallback
-
-#: Control period h [s].
 from lessons.frequency_response.model import (
     CHART_RANGE_HZ,
-    POINTS_PER_DECADE,
     STEP_TIME_S,
     Metrics,
     Params,
-    _chart_grid,
-    _margins,
-    _t_at_dc_db,
-    chirp_of,
-    chirp_points,
+    cached_margins,
+    chart_grid_hz,
     loop_of,
-    measure_chirp,
     model_step,
 )
 
@@ -47,7 +33,7 @@ from lessons.frequency_response.model import (
 
 
 def _curves(params: Params) -> list[BodeCurve]:
-    grid = _chart_grid()
+    grid = chart_grid_hz()
     omega = 2 * np.pi * grid
     loop = loop_of(params)
     return [
@@ -59,11 +45,11 @@ def _curves(params: Params) -> list[BodeCurve]:
     ]
 
 
-def _draw_bode_pair(
+def draw_bode_pair(
     magnitude: Axes, phase: Axes, params: Params, measured: FrequencyResponseEstimate | None
 ) -> None:
     curves = _curves(params)
-    margins = _margins(loop_of(params))
+    margins = cached_margins(loop_of(params))
     draw_bode(magnitude, phase, curves[:2], margins, measured)
     t = curves[2]
     with np.errstate(divide="ignore"):  # |T| = 0 without gains
@@ -97,7 +83,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     p, m, trace = run.params, run.metrics, run.result.trace
     axes = bode_layout(figure, "step")
     margins, step_metrics = m.margins, m.step
-    _draw_bode_pair(axes["magnitude"], axes["phase"], p, m.chirp.estimate)
+    draw_bode_pair(axes["magnitude"], axes["phase"], p, m.chirp.estimate)
     heading(
         axes["magnitude"],
         f"PM {margins.phase_margin_deg:.1f}° @ {margins.gain_crossover_hz:.3g} Hz, "
@@ -132,65 +118,3 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     ]
     step.text(0.97, 0.6, "\n".join(lines), transform=step.transAxes, ha="right", va="top", ma="left",
               fontsize=7, family="monospace", bbox={"fc": "white", "ec": "0.8", "alpha": 0.85})  # fmt: skip
-
-
-# -- the experiment ------------------------------------------------------------------------------
-
-
-def _chirp_run(params: Params, progress: ProgressCallback) -> ExperimentResult:
-    if not _margins(loop_of(params)).stable:
-        raise LabError(
-            "the closed loop is unstable (see the margins in the report): a chirp cannot "
-            "measure it; lower Kp or Ki, or add Kd, first"
-        )
-    progress(0.02)
-    chirp = chirp_of(params)
-    frequencies = log_bands_hz(chirp.start_hz, chirp.stop_hz, POINTS_PER_DECADE)
-    estimate, dense, deviation = measure_chirp(
-        params, frequencies, lambda x: progress(0.02 + 0.95 * x)
-    )
-    points = chirp_points(params, estimate)
-    good = [pt for pt in points if pt.good]
-    margins = _margins(loop_of(params))
-    gain_error = max((abs(pt.gain_db - pt.model_gain_db) for pt in good), default=math.nan)
-    phase_error = max((abs(pt.phase_deg - pt.model_phase_deg) for pt in good), default=math.nan)
-    bandwidth = dense.closed_loop_bandwidth_hz(_t_at_dc_db(params))
-    summary = {
-        "points": len(points),
-        "good_points": len(good),
-        "max_gain_error_db": gain_error,
-        "max_phase_error_deg": phase_error,
-        "bandwidth_hz": bandwidth,
-        "model_bandwidth_hz": margins.bandwidth_hz,
-        "max_deviation_rad": deviation,
-    }
-    markdown = (
-        f"{len(good)} of {len(points)} points have good coherence; on them the measured loop "
-        f"gain is within **{gain_error:.2f} dB** and **{phase_error:.1f}°** of the model. "
-        f"Measured closed-loop bandwidth **{bandwidth:.3g} Hz** (model {margins.bandwidth_hz:.3g} Hz); "
-        f"the arm stayed within {math.degrees(deviation):.2g}° of q0."
-    )
-    progress(1.0)
-    return ExperimentResult(to_json(summary), markdown, {"params": params, "estimate": estimate})
-
-
-def _chirp_draw(figure: Figure, result: ExperimentResult) -> None:
-    params, measured = result.data["params"], result.data["estimate"]
-    axes = bode_layout(figure, "nyquist")
-    _draw_bode_pair(axes["magnitude"], axes["phase"], params, measured)
-    heading(axes["magnitude"], "chirp on the arm: measured L over the model")
-    grid = np.geomspace(0.01, 400.0, 1500)
-    draw_nyquist(axes["nyquist"], loop_of(params).open_loop(2 * np.pi * grid), measured, radius=2.5)
-
-
-EXPERIMENTS = (
-    Experiment(
-        "chirp_on_the_arm",
-        "Chirp on the arm",
-        "A sine sweep added to the torque command while the PID holds q0; the loop gain L is "
-        "estimated with the sweep as the instrument (L = −S_dc/S_du) and drawn over the model. "
-        "Hollow points are flagged: poor coherence, or swept past too fast.",
-        _chirp_run,
-        _chirp_draw,
-    ),
-)

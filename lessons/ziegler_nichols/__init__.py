@@ -91,9 +91,9 @@ from lessons.ziegler_nichols.model import (
     Metrics,
     Params,
     RingingStep,
-    _operating_point_pid,
     fopdt_model,
     model_gains,
+    operating_point_pid,
     plant_of,
     ringing_step,
     rule_gains,
@@ -124,7 +124,7 @@ def _live_controller(params: Params, tau0_nm: float) -> OperatingPointPid | LawC
         relay = Relay(params.relay_amplitude_nm, params.relay_hysteresis_rad, bias=tau0_nm)
         return LawController(relay, 0.001)  # the same law relay_experiment uses
     gains = model_gains(params)[params.rule]
-    return _operating_point_pid(gains, tau0_nm, params.torque_limit_nm)
+    return operating_point_pid(gains, tau0_nm, params.torque_limit_nm)
 
 
 def apply_params(simulation: Simulation, params: Params) -> None:

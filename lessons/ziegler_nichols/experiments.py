@@ -31,8 +31,8 @@ from lessons.ziegler_nichols.model import (
     OpenLoopStep,
     Params,
     RingingStep,
-    _operating_point_pid,
     model_gains,
+    operating_point_pid,
     plant_of,
     ringing_step,
     ultimate_model,
@@ -193,7 +193,7 @@ def compare(
     reference = StepReference(np.array([q0]), np.array([q0 + params.step_rad]), step_time)
     results = {}
     for k, rule in enumerate(COMPARED):
-        controller = _operating_point_pid(gains[rule], tau0, params.torque_limit_nm)
+        controller = operating_point_pid(gains[rule], tau0, params.torque_limit_nm)
         trace = plant.run(plant.simulation(controller, reference), step_time + COMPARE_DURATION_S)
         results[rule] = (ringing_step(trace, step_time, q0, q0 + params.step_rad), trace)
         if progress is not None:

@@ -260,7 +260,7 @@ class OpenLoopStep:
         return Command(tau=tau, terms={"open_loop": tau})
 
 
-def _operating_point_pid(gains: PidGains, tau0_nm: float, limit_nm: float) -> OperatingPointPid:
+def operating_point_pid(gains: PidGains, tau0_nm: float, limit_nm: float) -> OperatingPointPid:
     """The rule's PID at 1 kHz about q0, saturated at the torque limit."""
     return OperatingPointPid(Pid(gains, 0.001, PidOptions(output_limit_nm=limit_nm)), tau0_nm)
 
