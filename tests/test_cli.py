@@ -14,18 +14,10 @@ from pathlib import Path
 import pytest
 
 from lab.cli import main
+from lab.lesson import STEP_METRIC_KEYS
 from lessons.pid_terms import LESSON
 
-SCHEMA = {
-    "rise_time_s",
-    "overshoot_pct",
-    "settling_time_s",
-    "steady_state_error_rad",
-    "peak_torque_nm",
-    "iae",
-    "challenges",
-    "diverged",
-}
+SCHEMA = {*STEP_METRIC_KEYS, "challenges", "diverged"}
 SHORT = ["--duration", "0.5"]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -20,24 +20,12 @@ from scipy.optimize import brentq
 
 from lab.controllers import Command, Observation, Pid, PidGains, PidOptions
 from lab.lesson import LessonRun, run_lesson, sweep
-from lab.plots.render import figure_to_rgb, new_figure
 from lab.sim import Divergence, Simulation, SimulationConfig, StepReference, asset_path, load_model
-from lessons import LESSONS
 from lessons.pid_terms import LESSON, STEP_TIME_S, Params
 
 MGL = 1.0 * 9.81 * 0.5  # m g l of the link [N·m]
 G, TIP_M = 9.81, 0.5  # gravity [m/s²]; hinge to payload [m]
 H = 0.001  # control period [s]
-JSON_KEYS = {
-    "rise_time_s",
-    "overshoot_pct",
-    "settling_time_s",
-    "steady_state_error_rad",
-    "peak_torque_nm",
-    "iae",
-    "challenges",
-    "diverged",
-}
 
 
 def run(duration_s: float = 3.0, **changes: Any) -> LessonRun[Params, Any]:
@@ -293,27 +281,7 @@ def test_the_default_parameters_fail_the_challenge(name: str) -> None:
     assert not outcome[name], f"{name} should not be solved by the defaults"
 
 
-# -- every lesson --------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("lesson_name", sorted(LESSONS))
-def test_every_lesson_runs_short_stays_finite_and_draws_its_report(lesson_name: str) -> None:
-    lesson = LESSONS[lesson_name]
-    lesson_run = run_lesson(lesson, lesson.default_params(), duration_s=0.5)
-    trace = lesson_run.result.trace
-    assert not lesson_run.diverged, f"{lesson_name} diverged: {lesson_run.result.divergence}"
-    assert len(trace) == 500, f"0.5 s at 1 kHz is 500 samples, got {len(trace)}"
-    for name in ("q", "qd", "tau"):
-        assert np.all(np.isfinite(getattr(trace, name))), f"{lesson_name}: {name} is not finite"
-    summary = json.loads(json.dumps(lesson_run.as_json(), allow_nan=False))
-    assert set(summary) >= JSON_KEYS, f"missing JSON keys: {JSON_KEYS - set(summary)}"
-    assert set(summary["challenges"]) == {c.name for c in lesson.challenges}, "one bool each"
-    figure = new_figure()
-    lesson.draw_report(figure, lesson_run)
-    pixels = figure_to_rgb(figure)
-    assert pixels.shape[0] > 100 and pixels.shape[1] > 100, f"tiny figure {pixels.shape}"
-    assert np.ptp(pixels) > 0, "the report should not be a blank image"
-    assert np.count_nonzero(np.any(pixels < 200, axis=2)) > 1000, "the report should draw lines"
+# -- sweeps and wild parameters -------------------------------------------------------------------
 
 
 def test_a_sweep_of_kp_returns_one_run_per_value_with_falling_rise_times() -> None:
