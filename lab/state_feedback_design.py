@@ -1,4 +1,6 @@
-"""State feedback: pole placement, LQR, Luenberger observers, and the controllers that use them.
+"""State-feedback design: pole placement, LQR, Luenberger observer gains and reference gains.
+
+The controllers that run these designs are in :mod:`lab.controllers.state_feedback`.
 
 About an operating point (x0 = [q0, 0], u0 = τ0; see :mod:`lab.linearization`) the arm is
 ``δẋ = A δx + B δu``, ``δy = C δx``. State feedback with reference scaling,
