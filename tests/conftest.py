@@ -71,3 +71,19 @@ def browser() -> Iterator[Any]:
         )
         yield launched
         launched.close()
+
+
+@pytest.fixture(scope="session")
+def joint_model() -> Any:
+    """assets/joint.xml, compiled once per test run (read only)."""
+    from lab.sim import load_model
+
+    return load_model("joint.xml")
+
+
+@pytest.fixture(scope="session")
+def arm_model() -> Any:
+    """assets/arm2.xml, compiled once per test run (read only)."""
+    from lab.sim import load_model
+
+    return load_model("arm2.xml")

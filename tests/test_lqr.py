@@ -25,23 +25,13 @@ from lab.controllers.state_feedback import StateFeedback
 from lab.lesson import Lesson, LessonRun, run_lesson, sweep
 from lab.linearization import linearize
 from lab.plots.render import figure_to_rgb, new_figure
-from lab.sim import Push, load_model
+from lab.sim import Push
 from lessons import LESSONS, lqr, lqr_arm2
 from lessons.lqr import LESSON, Params
 from lessons.lqr_arm2 import LESSON as LESSON_ARM
 from lessons.lqr_arm2 import ArmParams
 
 INERTIA, DAMPING, MGL = 0.26, 0.1, 4.905  # the joint [kg·m², N·m·s/rad, N·m]
-
-
-@pytest.fixture(scope="module")
-def joint_model() -> mujoco.MjModel:
-    return load_model("joint.xml")
-
-
-@pytest.fixture(scope="module")
-def arm_model() -> mujoco.MjModel:
-    return load_model("arm2.xml")
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from lab.analysis import step_metrics
 from lab.controllers import Controller
 from lab.controllers.state_feedback import ObserverStateFeedback, StateFeedback
 from lab.linearization import LinearModel, linearize
-from lab.sim import Push, Simulation, SimulationConfig, StepReference, Trace, load_model
+from lab.sim import Push, Simulation, SimulationConfig, StepReference, Trace
 from lab.state_feedback_design import (
     DesignError,
     discrete_poles,
@@ -38,16 +38,6 @@ H = 0.001  # control period [s]
 WN, ZETA = 8.0, 0.7  # the joint's design: ωn [rad/s], ζ
 STEP_RAD = 0.05  # a small reference step [rad]
 ARM_Q0 = np.array([0.6, 0.8])  # the 2-link operating point [rad]
-
-
-@pytest.fixture(scope="module")
-def joint_model() -> mujoco.MjModel:
-    return load_model("joint.xml")
-
-
-@pytest.fixture(scope="module")
-def arm_model() -> mujoco.MjModel:
-    return load_model("arm2.xml")
 
 
 @pytest.fixture(scope="module")

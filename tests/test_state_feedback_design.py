@@ -21,7 +21,6 @@ from lab.controllers import Observation
 from lab.controllers.state_feedback import ObserverStateFeedback
 from lab.errors import LabError
 from lab.linearization import LinearModel, linearize
-from lab.sim import load_model
 from lab.state_feedback_design import (
     DesignError,
     NotControllableError,
@@ -40,16 +39,6 @@ from lab.state_feedback_design import (
 H = 0.001  # control period [s]
 WN, ZETA = 8.0, 0.7  # the joint's design: ωn [rad/s], ζ
 ARM_Q0 = np.array([0.6, 0.8])  # the 2-link operating point [rad]
-
-
-@pytest.fixture(scope="module")
-def joint_model() -> mujoco.MjModel:
-    return load_model("joint.xml")
-
-
-@pytest.fixture(scope="module")
-def arm_model() -> mujoco.MjModel:
-    return load_model("arm2.xml")
 
 
 @pytest.fixture(scope="module")
