@@ -22,7 +22,7 @@ from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lab.sim.trace import Trace
 from lessons.lqr import NARRATIVE
-from lessons.lqr.design import (
+from lessons.lqr.shared import (
     ANGLE_COLORS,
     ARM_MODEL_FILE,
     CURRENT_COLOR,

@@ -114,7 +114,7 @@ from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lab.state_feedback_design import lqr
-from lessons.lqr.design import (
+from lessons.lqr.shared import (
     ANGLE_COLORS,
     CURRENT_COLOR,
     LOST_CONTROL,
