@@ -1,4 +1,4 @@
-"""The lessons, one module each; :data:`LESSONS` is the registry the server and CLI read."""
+"""The lessons, a module or package each: LESSONS is the registry the server and the CLI read."""
 
 from __future__ import annotations
 
