@@ -26,7 +26,7 @@ from lab.controllers.state_feedback import ObserverStateFeedback
 from lab.errors import LabError
 from lab.linearization import linearize
 from lab.sim import Simulation, SimulationConfig, StepReference, load_model
-from lab.state_feedback import discrete_poles, observer_gain, place_poles, reference_gain
+from lab.state_feedback_design import discrete_poles, observer_gain, place_poles, reference_gain
 
 H = 0.001  # control period at 1 kHz [s]
 

@@ -96,7 +96,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
@@ -106,14 +106,15 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from lab.analysis.step_metrics import step_metrics
-from lab.lesson import Challenge, Lesson, LessonRun
+from lab.analysis.step_metrics import StepMetrics, step_metrics
+from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.linearization import LinearModel
 from lab.parameters import slider
+from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
-from lab.state_feedback import lqr
-from lessons._lqr_common import (
+from lab.state_feedback_design import lqr
+from lessons.lqr.shared import (
     ANGLE_COLORS,
     CURRENT_COLOR,
     LOST_CONTROL,
@@ -121,21 +122,21 @@ from lessons._lqr_common import (
     STEP_TIME_S,
     TRADE_OFF_DECADES,
     Design,
+    DesignReport,
     FloatArray,
-    _apply_design,
-    _asset_model,
-    _draw_poles,
-    _draw_torque,
-    _gain_title,
-    _integral,
-    _layout,
-    _live_pushes,
-    _passed,
-    _title,
-    _toggle,
+    apply_design,
+    asset_model,
+    challenges_line,
     design_lqr,
     design_report,
-    step_report,
+    draw_poles,
+    draw_torque,
+    gain_title,
+    integral,
+    live_pushes,
+    panel_title,
+    report_layout,
+    toggle_reference,
 )
 
 #: The narrative of both LQR lessons (the arm lesson shows it too).
@@ -225,29 +226,18 @@ class Metrics:
     """The design and what the step did on the simulation (times from the step).
 
     Attributes:
-        K: LQR gain, 1 × 2 [N·m/rad, N·m·s/rad].
-        reference_gain: N̄, 1 × 1 [N·m/rad].
-        closed_loop_poles: eig(A − B K) as [re, im] [rad/s].
-        open_loop_poles: eig(A) as [re, im] [rad/s].
-        rise_time_s, overshoot_pct, settling_time_s, steady_state_error_rad: Of the step.
-        peak_torque_nm: Largest |τ| from the step on [N·m] (holding torque included).
-        iae: ∫ |e| dt [rad·s].
+        design: K (1 × 2 [N·m/rad, N·m·s/rad]), N̄ (1 × 1 [N·m/rad]) and the closed- and
+            open-loop poles as [re, im] [rad/s] (in the JSON: its keys at the top level).
+        step: The step (in the JSON: the step keys); its peak input is the largest |τ| from
+            the step on [N·m], holding torque included.
         tracking_cost_rad2_s: ∫ e² dt from the step on, on the simulation [rad²·s].
         effort_nm2_s: ∫ (τ − τ∞)² dt from the step on, on the simulation [(N·m)²·s];
             τ∞ is the final torque (holding the new angle costs no effort here).
         linear_tracking_cost_rad2_s, linear_effort_nm2_s: The same on the linear closed loop.
     """
 
-    K: list[list[float]]
-    reference_gain: list[list[float]]
-    closed_loop_poles: list[list[float]]
-    open_loop_poles: list[list[float]]
-    rise_time_s: float
-    overshoot_pct: float
-    settling_time_s: float
-    steady_state_error_rad: float
-    peak_torque_nm: float
-    iae: float
+    design: DesignReport = field(metadata=flattened())
+    step: StepMetrics = field(metadata=joint_step_keys())
     tracking_cost_rad2_s: float
     effort_nm2_s: float
     linear_tracking_cost_rad2_s: float
@@ -285,14 +275,14 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
 def apply_params(simulation: Simulation, params: Params) -> None:
     """Change a live simulation in place: a new design (re-linearised at q0), torque limit and
     noise at once; pushes under way are kept; the reference moves to the new q0 or target."""
-    config = dataclasses.replace(config_of(params), disturbances=_live_pushes(simulation, None))
+    config = dataclasses.replace(config_of(params), disturbances=live_pushes(simulation, None))
     design = joint_design(simulation.nominal_model, params)
-    _apply_design(simulation, design, config, _joint_targets(params)[1])
+    apply_design(simulation, design, config, _joint_targets(params)[1])
 
 
 def toggle_step(simulation: Simulation, params: Params) -> None:
     """The "new step" button: step between q0 and q0 + step."""
-    _toggle(simulation, *_joint_targets(params))
+    toggle_reference(simulation, *_joint_targets(params))
 
 
 def step_costs(plant: LinearModel, K: FloatArray, step_rad: float) -> tuple[float, float]:
@@ -327,7 +317,7 @@ class TradeOffCurve(NamedTuple):
 
 def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES) -> TradeOffCurve:
     """The trade-off curve through the current design (linear, independent of the simulation)."""
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     plant = design.plant
     tracking, effort, poles = [], [], []
     for k in decades:
@@ -341,19 +331,19 @@ def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES
 
 def measure(params: Params, result: SimulationResult) -> Metrics:
     """The design, the step metrics and both costs, on the simulation and the linear loop."""
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     linear = step_costs(design.plant, design.lqr.K, params.step_rad)
     trace = result.trace
     after = trace.t_s >= STEP_TIME_S
-    step, simulated = None, (math.nan, math.nan)
+    step, simulated = StepMetrics.not_measured(), (math.nan, math.nan)
     if not result.diverged and np.count_nonzero(after) >= 10:
         t, q, tau = trace.t_s[after], trace.q[after, 0], trace.tau[after, 0]
         target = params.q0_rad + params.step_rad
         step = step_metrics(t, q, target, u=tau, step_time_s=STEP_TIME_S, y_initial=params.q0_rad)
         simulated = simulated_costs(t, q, tau, target)
     return Metrics(
-        **design_report(design)._asdict(),
-        **step_report(step)._asdict(),
+        design_report(design),
+        step,
         tracking_cost_rad2_s=simulated[0],
         effort_nm2_s=simulated[1],
         linear_tracking_cost_rad2_s=linear[0],
@@ -367,7 +357,7 @@ def simulated_costs(
     """(∫ e² dt, ∫ (τ − τ∞)² dt) over the samples; τ∞ is the mean over the last 5 %."""
     final = t_s >= t_s[-1] - 0.05 * (t_s[-1] - t_s[0])
     tau_final = float(np.mean(tau_nm[final]))
-    return _integral((target_rad - q_rad) ** 2, t_s), _integral((tau_nm - tau_final) ** 2, t_s)
+    return integral((target_rad - q_rad) ** 2, t_s), integral((tau_nm - tau_final) ** 2, t_s)
 
 
 #: A step at least this big [rad] (both costs grow with its square: no easy way out).
@@ -382,12 +372,13 @@ BIG_STEP_ERROR_RAD = 0.003
 
 
 def _fast_unsaturated(params: Params, metrics: Metrics) -> bool:
+    step = metrics.step
     return (
         abs(params.step_rad) >= CHALLENGE_STEP_RAD
         and params.torque_limit_nm <= 10.0
-        and metrics.peak_torque_nm < params.torque_limit_nm - 1e-6
-        and metrics.settling_time_s < FAST_SETTLING_S
-        and metrics.overshoot_pct < OVERSHOOT_PCT
+        and step.peak_abs_input < params.torque_limit_nm - 1e-6
+        and step.settling_time_s < FAST_SETTLING_S
+        and step.overshoot_pct < OVERSHOOT_PCT
     )
 
 
@@ -397,7 +388,7 @@ def _linear_at_heart(params: Params, metrics: Metrics) -> bool:
     tracking = metrics.tracking_cost_rad2_s / metrics.linear_tracking_cost_rad2_s
     effort = metrics.effort_nm2_s / metrics.linear_effort_nm2_s
     return (
-        metrics.settling_time_s < LINEAR_SETTLING_S
+        metrics.step.settling_time_s < LINEAR_SETTLING_S
         and abs(tracking - 1.0) < LINEAR_MATCH
         and abs(effort - 1.0) < LINEAR_MATCH
     )
@@ -407,8 +398,8 @@ def _big_step(params: Params, metrics: Metrics) -> bool:
     return (
         abs(params.step_rad) >= BIG_STEP_RAD
         and params.torque_limit_nm <= 20.0
-        and abs(metrics.steady_state_error_rad) < BIG_STEP_ERROR_RAD
-        and metrics.overshoot_pct < OVERSHOOT_PCT
+        and abs(metrics.step.steady_state_error) < BIG_STEP_ERROR_RAD
+        and metrics.step.overshoot_pct < OVERSHOOT_PCT
     )
 
 
@@ -479,16 +470,16 @@ def _draw_trade_off(axes: Axes, curve: TradeOffCurve, metrics: Metrics) -> None:
     )
     axes.set_xlabel("effort ∫(τ − τ∞)² dt [N²·m²·s]", fontsize=8)
     axes.set_ylabel("∫e² dt [rad²·s]", fontsize=8)
-    _title(axes, "trade-off: tracking against effort")
+    panel_title(axes, "trade-off: tracking against effort")
     axes.legend(loc="upper right", fontsize=7, frameon=False)
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Step response, torque, the pole map with the Q/R locus, and the trade-off curve."""
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    design = joint_design(_asset_model(MODEL_FILE), params)
+    design = joint_design(asset_model(MODEL_FILE), params)
     curve = trade_off_curve(params)
-    angle_axes, torque_axes, poles_figure, trade_axes = _layout(figure)
+    angle_axes, torque_axes, poles_figure, trade_axes = report_layout(figure)
     angle_axes.plot(
         trace.t_s,
         np.degrees(trace.q_ref[:, 0]),
@@ -506,17 +497,18 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     )
     angle_axes.set_ylabel("angle [deg]", fontsize=8)
     angle_axes.legend(loc="lower right", fontsize=7, frameon=False)
-    _title(
+    panel_title(
         angle_axes,
         (
-            f"settling {metrics.settling_time_s:.3f} s, overshoot {metrics.overshoot_pct:.1f} %, "
-            f"error {metrics.steady_state_error_rad:+.4f} rad · {_passed(run)}"
+            f"settling {metrics.step.settling_time_s:.3f} s, overshoot "
+            f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad · "
+            f"{challenges_line(run)}"
         ),
     )
-    _draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
-    _draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
+    draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
+    draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
     _draw_trade_off(trade_axes, curve, metrics)
-    figure.suptitle(_gain_title(metrics.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    figure.suptitle(gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(
