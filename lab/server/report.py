@@ -7,6 +7,9 @@ GIL inside each ``mj_step`` and must win it back — stalls behind them (benchma
 cost the live arms nothing. A headless run is a pure function of (lesson name, parameters), so it
 moves across cleanly; the result (the run and the image) is pickled back.
 
+The processes sit behind :class:`RenderPool`, an ``Executor`` that replaces a process that died
+and fails the jobs it had with a message for their tab (never a hang).
+
 Each session has one :class:`ReportWorker` thread that waits on a one-slot mailbox: during a
 slider drag only the newest parameters are rendered, so the final plot is never seconds late.
 """
@@ -16,6 +19,7 @@ from __future__ import annotations
 import functools
 import logging
 import multiprocessing
+import multiprocessing.connection
 import queue
 import signal
 import threading
@@ -38,6 +42,10 @@ from lab.server.pacing import LatestValue
 from lab.sim.assets import load_model
 
 LOGGER = logging.getLogger("lab.server")
+#: A report whose render process died is tried this many times in all.
+REPORT_ATTEMPTS = 2
+#: How often a render pool's watcher checks that it is still the current one [s].
+WATCH_PERIOD_S = 1.0
 
 
 # -- work done in the render process (pure functions of picklable arguments) ---------------------
@@ -178,15 +186,182 @@ class ProgressQueues:
 
 
 class InlineExecutor(Executor):
-    """Runs the work in the calling thread (tests, or when no render process can be had)."""
+    """Runs the work in the calling thread, one job at a time (tests, or ``render_processes=0``).
+
+    One at a time as in a render process: the jobs reuse one cached figure per lesson, which
+    two threads must not draw into at once.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.RLock()
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         future: Future[Any] = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as error:  # handed to the caller through the future
-            future.set_exception(error)
+        with self._lock:
+            try:
+                future.set_result(fn(*args, **kwargs))
+            except BaseException as error:  # handed to the caller through the future
+                future.set_exception(error)
         return future
+
+
+class RenderProcessLost(LabError):
+    """A job's render process died before the job finished (a new process has been started)."""
+
+
+class _RenderFuture(Future[Any]):
+    """The future of a job in a :class:`RenderPool`: cancelling it cancels the job itself."""
+
+    def __init__(self, job: Future[Any]) -> None:
+        super().__init__()
+        self._job = job
+        self.cancel_requested = False
+
+    def cancel(self) -> bool:
+        # The job's done-callback settles this future (cancelled) at once.
+        self.cancel_requested = True
+        return self._job.cancel() or self.cancelled()
+
+
+class RenderPool(Executor):
+    """Render processes that are replaced when one dies, behind the ``Executor`` interface.
+
+    When a render process dies (killed, out of memory, a crash in native code), every job it
+    had fails with :class:`RenderProcessLost` — a message for the tab, never a hang — and a
+    fresh pool is started at once, so the next job runs in a new process. A lost job is not
+    retried here: a job that kills its process would kill the next one too (the caller may
+    try again, as :class:`ReportWorker` does once).
+
+    Args:
+        workers: Number of render processes.
+        start: Starts a pool (tests pass a cheaper one).
+    """
+
+    def __init__(
+        self, workers: int = 1, start: Callable[[int], ProcessPoolExecutor] | None = None
+    ) -> None:
+        self._workers = workers
+        self._start = start or start_render_pool
+        self._lock = threading.Lock()
+        self._closed = False
+        #: How many times the processes have been replaced.
+        self.restarts = 0
+        self._pool = self._start(workers)
+        self._start_watching(self._pool)
+
+    def _start_watching(self, pool: ProcessPoolExecutor) -> None:
+        """A thread that replaces ``pool`` as soon as one of its processes dies (also while
+        idle: the next job should not wait for a process to start)."""
+        threading.Thread(target=self._watch, args=(pool,), name="render-watch", daemon=True).start()
+
+    def _watch(self, pool: ProcessPoolExecutor) -> None:
+        while True:
+            with self._lock:
+                if self._closed or self._pool is not pool:
+                    return
+            # Read each time: a pool starts its processes as jobs arrive.
+            processes = list((pool._processes or {}).values())  # type: ignore[attr-defined]
+            sentinels = [process.sentinel for process in processes]
+            if not sentinels:
+                time.sleep(WATCH_PERIOD_S)
+            elif multiprocessing.connection.wait(sentinels, timeout=WATCH_PERIOD_S):
+                break
+        self._replace(pool)
+
+    @property
+    def pids(self) -> tuple[int, ...]:
+        """Process ids of the current render processes (those started so far)."""
+        with self._lock:
+            return tuple(self._pool._processes or ())  # type: ignore[attr-defined]
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        with self._lock:
+            pool, closed = self._pool, self._closed
+        if closed:
+            return _failed(LabError("the lab is stopping"))
+        try:
+            job = pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool:  # it died while idle: this job never ran, so run it anew
+            replacement = self._replace(pool)
+            if replacement is None:
+                return _failed(LabError("the lab is stopping"))
+            pool = replacement
+            try:
+                job = pool.submit(fn, *args, **kwargs)
+            except (BrokenProcessPool, RuntimeError):
+                return _failed(RenderProcessLost("the render process could not be restarted"))
+        except RuntimeError:  # shut down meanwhile
+            return _failed(LabError("the lab is stopping"))
+        future = _RenderFuture(job)
+        job.add_done_callback(lambda done: self._settle(future, done, pool))
+        return future
+
+    def _settle(self, future: _RenderFuture, job: Future[Any], pool: ProcessPoolExecutor) -> None:
+        if job.cancelled():
+            if future.cancel_requested or not self._closed:
+                Future.cancel(future)
+            else:  # cancelled by shutdown: its caller is told why, not left with a bare cancel
+                future.set_exception(LabError("the lab is stopping"))
+            return
+        error = job.exception()
+        if isinstance(error, BrokenProcessPool):
+            if self._replace(pool) is None:
+                future.set_exception(LabError("the lab is stopping"))
+            else:
+                future.set_exception(
+                    RenderProcessLost(
+                        "the render process stopped unexpectedly; a new one has been started"
+                    )
+                )
+        elif error is not None:
+            future.set_exception(error)
+        else:
+            future.set_result(job.result())
+
+    def _replace(self, broken: ProcessPoolExecutor) -> ProcessPoolExecutor | None:
+        """The current pool, replacing ``broken`` if it still is (once, however many jobs it
+        failed); None once the pool is shut down."""
+        with self._lock:
+            if self._closed:
+                return None
+            if self._pool is broken:
+                LOGGER.error("the render process died; starting a new one")
+                broken.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._start(self._workers)
+                self._start_watching(self._pool)
+                self.restarts += 1
+            return self._pool
+
+    def shutdown(
+        self, wait: bool = True, *, cancel_futures: bool = False, timeout_s: float = 2.0
+    ) -> None:
+        """Stop the processes: pending jobs are cancelled if asked; with ``wait``, a process
+        still busy after ``timeout_s`` is terminated (a long experiment must not hold up
+        stopping the lab)."""
+        with self._lock:
+            self._closed = True
+            pool = self._pool
+        processes = list((pool._processes or {}).values())  # type: ignore[attr-defined]
+        pool.shutdown(wait=False, cancel_futures=cancel_futures)
+        if not wait:
+            return
+        deadline = time.monotonic() + timeout_s
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+        for process in processes:
+            if process.is_alive():
+                LOGGER.warning("a render process did not stop in time; terminating it")
+                process.terminate()
+                process.join(1.0)
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
+
+
+def _failed(error: BaseException) -> Future[Any]:
+    future: Future[Any] = Future()
+    future.set_exception(error)
+    return future
 
 
 # -- the session side ------------------------------------------------------------------------------
@@ -246,21 +421,34 @@ class ReportWorker:
     def _loop(self) -> None:
         while True:
             request = self._mailbox.take()
-            if request is None:
+            if request is None or self._mailbox.closed:  # closed: nobody will see the report
                 return
             params, requested_at = request
+            rendered = self._render(params)
+            if rendered is not None:
+                run, image = rendered
+                self._on_report(RenderedReport(run, image, requested_at, time.perf_counter()))
+
+    def _render(self, params: Any) -> tuple[LessonRun[Any, Any], np.ndarray] | None:
+        """The run and image of ``params``, or None after telling the tab why not.
+
+        A render process that died under the job is replaced by the pool; the job is tried
+        once more in the new process.
+        """
+        for attempt in range(1, REPORT_ATTEMPTS + 1):
             try:
-                run, image = self._executor.submit(render_report, self._lesson, params).result()
+                result: tuple[LessonRun[Any, Any], np.ndarray]
+                result = self._executor.submit(render_report, self._lesson, params).result()
+                return result
+            except RenderProcessLost as error:
+                if attempt < REPORT_ATTEMPTS and not self._mailbox.closed:
+                    self._on_error(f"{error}. Drawing the report again.")
+                    continue
+                self._on_error(str(error))
             except LabError as error:
                 self._on_error(str(error))
-                continue
-            except BrokenProcessPool:
-                LOGGER.error("the render process died; rendering in the server from now on")
-                self._executor = InlineExecutor()
-                self._mailbox.put(request)
-                continue
             except Exception:  # a bug must not kill the worker: log it, keep serving
                 LOGGER.exception("report rendering failed")
                 self._on_error("the report could not be drawn (see the server log)")
-                continue
-            self._on_report(RenderedReport(run, image, requested_at, time.perf_counter()))
+            return None
+        return None
