@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import socket
+import threading
 import time
 from collections.abc import Iterator
 
@@ -368,5 +370,175 @@ def test_each_lessons_first_experiment_runs_from_its_button_in_the_render_proces
             assert widgets["image"].visible, "its figure is shown"
             assert "Could not run" not in widgets["result"].content
             wait_until(lambda: session.stats.frames > 5, what="the live arm kept running")
+    finally:
+        lab_server.stop()
+
+
+# -- a tab's lifecycle: nothing outlives its tab ----------------------------------------------------
+
+
+def _threads_named(prefix: str) -> list[str]:
+    return [t.name for t in threading.enumerate() if t.name.startswith(prefix)]
+
+
+def _slow_first_build(lesson_name: str, server_box: list[LabServer]):  # type: ignore[no-untyped-def]
+    """A lesson build that, the first time, waits until viser has dropped the tab that asked
+    for it and its disconnect callback had time to run: a tab closed during its setup."""
+    pid = LESSONS["pid_terms"]
+    first, built = threading.Event(), threading.Event()
+
+    def build(model, params):  # type: ignore[no-untyped-def]
+        if first.is_set():
+            return pid.build_simulation(model, params)
+        first.set()
+        wait_until(lambda: not server_box[0].viser.get_clients(), what="the tab to be gone")
+        time.sleep(0.5)  # viser's pool runs the disconnect callback meanwhile
+        simulation = pid.build_simulation(model, params)
+        built.set()
+        return simulation
+
+    return dataclasses.replace(pid, name=lesson_name, build_simulation=build), first, built
+
+
+def test_a_tab_closed_while_its_session_is_built_leaves_no_session_or_thread_behind() -> None:
+    box: list[LabServer] = []
+    lesson, building, built = _slow_first_build("pid_slow", box)
+    lab_server = LabServer({"pid_slow": lesson}, "pid_slow", port=0, render_processes=0)
+    box.append(lab_server)
+    try:
+        tab = ProtocolClient(lab_server.url)  # sends its camera message: viser connects it
+        wait_until(building.is_set, what="the session build to start")
+        tab.close()
+        wait_until(built.is_set, what="the build to finish after the disconnect")
+        time.sleep(2.0)  # the rest of the session's setup
+        wait_until(lambda: not lab_server.sessions, what="no session left")
+        wait_until(
+            lambda: not _threads_named("sim-") and not _threads_named("report-pid_slow"),
+            what=f"the session's threads to end: {_threads_named('sim-')}",
+        )
+    finally:
+        lab_server.stop()
+
+
+def test_tabs_that_close_right_after_connecting_all_go_back_to_no_sessions() -> None:
+    lab_server = LabServer(LESSONS, "pid_terms", port=0, render_processes=0)
+    try:
+        for delay_s in [0.0, 0.01, 0.02, 0.05, 0.1, 0.2] * 2:
+            tab = ProtocolClient(lab_server.url)
+            time.sleep(delay_s)
+            tab.close()
+        wait_until(lambda: not lab_server.sessions, 20, f"no sessions: {lab_server.sessions}")
+        wait_until(
+            lambda: not _threads_named("sim-") and not _threads_named("report-"),
+            20,
+            "every session thread to end",
+        )
+    finally:
+        lab_server.stop()
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_a_simulation_thread_that_dies_is_restarted_and_its_tab_told() -> None:
+    lab_server = LabServer(LESSONS, "pid_terms", port=0, render_processes=0)
+
+    class Broken:
+        dt_s = 0.001
+
+        def reset(self) -> None:
+            pass
+
+        def compute(self, observation):  # type: ignore[no-untyped-def]
+            raise RuntimeError("a bug in a controller")
+
+    try:
+        with ProtocolClient(lab_server.url) as tab:
+            wait_until(lambda: len(lab_server.sessions) == 1, what="the session")
+            ((client_id, first),) = lab_server.sessions.items()
+            first.simulation.controller = Broken()
+            note = tab.wait_for(
+                lambda m: (
+                    m.get("type") == "NotificationShowMessage"
+                    and "restarted" in m["props"]["title"]
+                ),
+                timeout_s=15,
+            )
+            assert "internal error" in note["props"]["body"]
+            wait_until(
+                lambda: lab_server.sessions.get(client_id) not in (None, first),
+                what="a new session for the tab",
+            )
+            second = lab_server.sessions[client_id]
+            wait_until(lambda: second.stats.frames > 5, what="the new simulation to run")
+    finally:
+        lab_server.stop()
+
+
+def test_message_events_of_the_lab_server_may_be_set_from_any_thread(server: LabServer) -> None:
+    from lab.server.guards import LoopSafeEvent
+
+    with ProtocolClient(server.url):
+        wait_until(lambda: bool(server.viser.get_clients()), what="the tab")
+        (client,) = server.viser.get_clients().values()
+        buffers = [
+            server.viser._websock_server._broadcast_buffer,
+            client._websock_connection._state.message_buffer,
+        ]
+        assert all(isinstance(b.message_event, LoopSafeEvent) for b in buffers)
+
+
+def test_a_loop_safe_event_set_from_another_thread_leaves_its_waiters_to_the_loop() -> None:
+    """asyncio.Event.set() iterates the waiters that the loop adds and removes: from another
+    thread that is the "deque mutated during iteration" that killed session threads."""
+    import asyncio
+    import collections
+
+    from lab.server.guards import LoopSafeEvent
+
+    iterated_on: list[int] = []
+
+    class Watched(collections.deque):  # type: ignore[type-arg]
+        def __iter__(self):  # type: ignore[no-untyped-def]
+            iterated_on.append(threading.get_ident())
+            return super().__iter__()
+
+    loop = asyncio.new_event_loop()
+    loop_thread = threading.Thread(target=loop.run_forever, daemon=True)
+    loop_thread.start()
+    try:
+        event = LoopSafeEvent(loop)
+        event._waiters = Watched()  # type: ignore[attr-defined]
+        waiting = asyncio.run_coroutine_threadsafe(event.wait(), loop)
+        wait_until(lambda: len(event._waiters) == 1, what="a waiter")  # type: ignore[attr-defined]
+        event.set()  # from this (foreign) thread
+        assert waiting.result(timeout=5) is True, "the waiter should wake"
+        assert iterated_on and set(iterated_on) == {loop_thread.ident}, (
+            "only the loop's thread may walk the waiters"
+        )
+    finally:
+        loop.call_soon_threadsafe(loop.stop)
+        loop_thread.join(5)
+        loop.close()
+
+
+def test_after_the_render_process_is_killed_the_next_report_comes_from_a_new_one() -> None:
+    import os
+    import signal
+
+    lab_server = LabServer(LESSONS, "pid_terms", port=0, render_processes=1)
+    try:
+        with ProtocolClient(lab_server.url) as tab:
+            wait_until(lambda: len(lab_server.sessions) == 1, what="the session")
+            (session,) = lab_server.sessions.values()
+            wait_until(lambda: session.stats.reports >= 1, 60, "the first report")
+            pool = lab_server.executor
+            (old_pid,) = pool.pids  # type: ignore[attr-defined]
+            os.kill(old_pid, signal.SIGKILL)
+            wait_until(lambda: pool.restarts == 1, 30, "a new render process")  # type: ignore[attr-defined]
+            reports = session.stats.reports
+            tab.send_gui_value(tab.gui_uuid("Kd"), 2.0)
+            wait_until(lambda: session.stats.reports > reports, 60, "a report after the kill")
+            assert session._last_report is not None
+            assert session._last_report.run.params.kd == 2.0
+            assert old_pid not in pool.pids  # type: ignore[attr-defined]
     finally:
         lab_server.stop()

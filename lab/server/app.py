@@ -2,11 +2,23 @@
 
 Safe by default: binds 127.0.0.1 (a LAN address only when asked, with a warning), refuses
 viser's public share tunnel even if a client asks for it, never switches silently to another
-port, and validates every value a browser sends (see :mod:`lab.server.widgets`).
+port, answers only requests that name the lab in ``Host`` and come from its own page (or an
+``--allow-origin``), ignores frames of the wrong shape or type before viser reads them
+(:mod:`lab.server.guards`), and validates every value a browser sends
+(:mod:`lab.server.widgets`).
+
+Nothing outlives its tab: a tab that closes while its session is still being built gets that
+session closed as soon as it is built; a session whose simulation thread dies of an error is
+restarted (and its tab told); :meth:`LabServer.stop` ends every session and the render
+processes within a few seconds.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import errno
+import io
 import ipaddress
 import logging
 import signal
@@ -15,6 +27,7 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
@@ -23,7 +36,9 @@ import viser
 
 from lab.errors import LabError
 from lab.lesson import Lesson
-from lab.server.report import InlineExecutor, ProgressQueues, start_render_pool
+from lab.server import guards
+from lab.server.origin import OriginPolicy, authority
+from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
 from lab.sim.mujoco_logging import quiet_mujoco_logging
 
@@ -31,6 +46,16 @@ LOGGER = logging.getLogger("lab.server")
 
 #: The interpreter's thread switch interval while the lab serves [s] (Python's default: 5 ms).
 SWITCH_INTERVAL_S = 0.0005
+#: How often the supervisor looks for a session whose simulation thread died [s].
+SUPERVISE_PERIOD_S = 0.5
+#: A tab's session is restarted at most MAX_RESTARTS times within RESTART_WINDOW_S [s].
+MAX_RESTARTS = 3
+RESTART_WINDOW_S = 60.0
+#: How long stopping waits for the sessions' threads, and for a busy render process [s].
+STOP_SESSIONS_TIMEOUT_S = 3.0
+STOP_RENDER_TIMEOUT_S = 1.0
+#: The address to open on this machine for a server bound to every interface.
+LOCAL_NAME_OF_WILDCARD = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}
 
 
 class _LabViserServer(viser.ViserServer):
@@ -53,22 +78,60 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def _check_port_free(host: str, port: int) -> None:
-    """Raise a LabError naming the port if something already listens there."""
-    if port == 0:
-        return
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    with socket.socket(family, socket.SOCK_STREAM) as probe:
+def _check_address(host: str, port: int) -> None:
+    """Raise a LabError naming the real problem if the lab cannot listen on ``host``:``port``
+    (an unknown name, an address of another machine, a busy or privileged port)."""
+    try:
+        family, kind, _, _, address = socket.getaddrinfo(
+            host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )[0]
+    except socket.gaierror as error:
+        raise LabError(
+            f"host {host!r} is not a name or address this machine knows ({error.strerror}); "
+            "use 127.0.0.1, or one of this machine's addresses with --host"
+        ) from None
+    with socket.socket(family, kind) as probe:
         # As the real server does: a port held only by closed connections (TIME_WAIT) is free;
         # one with a listener on it is not.
         probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            probe.bind((host, port))
+            probe.bind(address)
         except OSError as error:
-            raise LabError(
-                f"port {port} on {host} is busy ({error.strerror}); stop the other program or "
-                f"choose another port with --port"
-            ) from None
+            raise LabError(_bind_problem(host, port, error)) from None
+
+
+def _bind_problem(host: str, port: int, error: OSError) -> str:
+    reason = error.strerror or str(error)
+    if error.errno == errno.EADDRINUSE:
+        return (
+            f"port {port} on {host} is busy ({reason}); stop the other program or choose "
+            "another port with --port"
+        )
+    if error.errno == errno.EADDRNOTAVAIL:
+        return (
+            f"host {host} is not an address of this machine ({reason}); use 127.0.0.1, or "
+            "one of this machine's addresses with --host"
+        )
+    if error.errno == errno.EACCES:
+        return f"port {port} needs administrator rights ({reason}); choose one above 1023"
+    return f"cannot listen on {host} port {port} ({reason})"
+
+
+@dataclasses.dataclass
+class _Tab:
+    """One browser tab's place in the server.
+
+    viser runs the connect and the disconnect callback of a tab on its thread pool, in either
+    order and concurrently (a tab that closes while its session is still being built). The
+    tab's lock makes its changes one at a time; ``departed`` is set before waiting for the
+    lock, so a build in progress sees it when done and closes what it built.
+    """
+
+    lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
+    session: LessonSession | None = None
+    connected: bool = False
+    departed: bool = False
+    restarts_s: list[float] = dataclasses.field(default_factory=list)
 
 
 class LabServer:
@@ -85,6 +148,8 @@ class LabServer:
         frame_rate_hz: Scene updates per second per tab.
         render_processes: Worker processes for headless runs and plots; 0 = render on the
             server's own threads (slower for every live arm: see :mod:`lab.server.report`).
+        allowed_origins: Web origins besides the lab's own that may open it, e.g. a proxy's
+            ``https://lab.example.edu`` (see :mod:`lab.server.origin`).
     """
 
     def __init__(
@@ -95,11 +160,14 @@ class LabServer:
         port: int = 8080,
         frame_rate_hz: float = FRAME_RATE_HZ,
         render_processes: int = 1,
+        allowed_origins: Sequence[str] = (),
     ) -> None:
         if default_lesson not in lessons:
             raise LabError(f"unknown lesson {default_lesson!r}; available: {', '.join(lessons)}")
         if not 0 <= port <= 65535:
             raise LabError(f"port {port} is not a TCP port; valid: 0 … 65535")
+        origins = tuple(allowed_origins)
+        OriginPolicy.for_server(host, port, origins)  # a malformed origin fails before binding
         quiet_mujoco_logging()
         # Every session thread drops the GIL inside each mj_step and must win it back; with the
         # default 5 ms switch interval one busy thread makes that wait dominate. 0.5 ms keeps the
@@ -109,19 +177,26 @@ class LabServer:
         self.default_lesson = default_lesson
         self.frame_rate_hz = frame_rate_hz
         self._models: dict[str, mujoco.MjModel] = {}
-        self._sessions: dict[int, LessonSession] = {}
-        self._sessions_lock = threading.Lock()
-        _check_port_free(host, port)
+        self._models_lock = threading.Lock()
+        self._tabs: dict[int, _Tab] = {}
+        self._lock = threading.Lock()
+        self._stopping = False
+        _check_address(host, port)
         self.executor: Executor = (
-            start_render_pool(render_processes) if render_processes > 0 else InlineExecutor()
+            RenderPool(render_processes) if render_processes > 0 else InlineExecutor()
         )
         self.progress_queues = ProgressQueues(cross_process=render_processes > 0)
         self.viser = _LabViserServer(host=host, port=port, verbose=False)
-        if port != 0 and self.viser.get_port() != port:
+        self.host = host
+        try:
+            if port != 0 and self.viser.get_port() != port:
+                raise LabError(f"port {port} on {host} is busy; choose another port with --port")
+            self.origin_policy = OriginPolicy.for_server(host, self.viser.get_port(), origins)
+            guards.install(self.viser, self.origin_policy)
+        except LabError:
             self.viser.stop()
             self.executor.shutdown(wait=False, cancel_futures=True)
-            raise LabError(f"port {port} on {host} is busy; choose another port with --port")
-        self.host = host
+            raise
         self.viser.gui.configure_theme(
             show_share_button=False,
             control_width="large",
@@ -129,6 +204,11 @@ class LabServer:
         )
         self.viser.on_client_connect(self._on_connect)
         self.viser.on_client_disconnect(self._on_disconnect)
+        self._supervisor_stop = threading.Event()
+        self._supervisor = threading.Thread(
+            target=self._supervise, name="lab-supervisor", daemon=True
+        )
+        self._supervisor.start()
 
     @property
     def port(self) -> int:
@@ -136,91 +216,248 @@ class LabServer:
 
     @property
     def url(self) -> str:
-        host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}"
+        """Where to open the lab on this machine (a server on every interface: loopback)."""
+        host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
+        return f"http://{authority(host, self.port)}"
 
     @property
     def sessions(self) -> dict[int, LessonSession]:
         """client id → live session (a snapshot)."""
-        with self._sessions_lock:
-            return dict(self._sessions)
+        with self._lock:
+            return {cid: tab.session for cid, tab in self._tabs.items() if tab.session is not None}
 
     def _model(self, name: str) -> mujoco.MjModel:
-        model = self._models.get(name)
-        if model is None:
-            model = self._models[name] = self.lessons[name].load_model()
-        return model
+        with self._models_lock:
+            model = self._models.get(name)
+            if model is None:
+                model = self._models[name] = self.lessons[name].load_model()
+            return model
+
+    def _tab(self, client_id: int) -> _Tab:
+        with self._lock:
+            return self._tabs.setdefault(client_id, _Tab())
+
+    def _forget(self, client_id: int) -> None:
+        with self._lock:
+            self._tabs.pop(client_id, None)
+
+    # -- a tab's lifecycle (viser's thread pool) --------------------------------------------------
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        self._open(client, self.default_lesson)
+        tab = self._tab(client.client_id)
+        with tab.lock:
+            tab.connected = True
+            if tab.departed or self._stopping:
+                self._forget(client.client_id)
+                return
+            self._open(tab, client, self.default_lesson)
 
-    def _open(self, client: viser.ClientHandle, lesson_name: str) -> None:
-        lesson = self.lessons[lesson_name]
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        tab = self._tab(client.client_id)
+        tab.departed = True  # a build in progress closes what it built
+        with tab.lock:
+            session, tab.session = tab.session, None
+            if tab.connected:
+                self._forget(client.client_id)
+        if session is not None:
+            session.close()
+
+    def _open(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
+        """Build the tab's session (``tab.lock`` held); close it at once if the tab left or the
+        server began stopping meanwhile."""
+        session = self._build(client, lesson_name)
+        if session is not None and (tab.departed or self._stopping):
+            session.close()
+            session = None
+        tab.session = session
+
+    def _build(self, client: viser.ClientHandle, lesson_name: str) -> LessonSession | None:
         titles = {name: entry.title for name, entry in self.lessons.items()}
-        session = LessonSession(
-            client,
-            lesson,
-            self._model(lesson_name),
-            titles,
-            on_pick_lesson=lambda name: self._switch(client, name),
-            executor=self.executor,
-            progress_queues=self.progress_queues,
-            frame_rate_hz=self.frame_rate_hz,
-        )
-        with self._sessions_lock:
-            self._sessions[client.client_id] = session
+        try:
+            return LessonSession(
+                client,
+                self.lessons[lesson_name],
+                self._model(lesson_name),
+                titles,
+                on_pick_lesson=lambda name: self._switch(client, name),
+                executor=self.executor,
+                progress_queues=self.progress_queues,
+                frame_rate_hz=self.frame_rate_hz,
+            )
+        except Exception:  # a bug: log it, tell the tab, keep serving the others
+            LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)
+            _notify(client, "Could not open the lesson", "See the server log; reload the page.")
+            return None
 
     def _switch(self, client: viser.ClientHandle, lesson_name: str) -> None:
         if lesson_name not in self.lessons:
             return
-        self._close(client.client_id)
+        tab = self._tab(client.client_id)
+        with tab.lock:
+            if tab.departed or self._stopping:
+                return
+            self._replace(tab, client, lesson_name)
+
+    def _replace(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
+        """Close the tab's session and open ``lesson_name`` in its place (``tab.lock`` held)."""
+        old, tab.session = tab.session, None
+        if old is not None:
+            old.close()
         client.gui.reset()
         client.scene.reset()
-        self._open(client, lesson_name)
+        self._open(tab, client, lesson_name)
 
-    def _on_disconnect(self, client: viser.ClientHandle) -> None:
-        self._close(client.client_id)
+    # -- supervision -------------------------------------------------------------------------------
 
-    def _close(self, client_id: int) -> None:
-        with self._sessions_lock:
-            session = self._sessions.pop(client_id, None)
-        if session is not None:
-            session.close()
+    def _supervise(self) -> None:
+        """Restart the session of a tab whose simulation thread died of an error."""
+        while not self._supervisor_stop.wait(SUPERVISE_PERIOD_S):
+            for client_id, session in self.sessions.items():
+                if not _simulation_alive(session):
+                    self._restart(client_id, session)
+
+    def _restart(self, client_id: int, session: LessonSession) -> None:
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None:
+            return
+        with tab.lock:
+            if tab.session is not session or tab.departed or self._stopping:
+                return
+            now = time.monotonic()
+            tab.restarts_s = [t for t in tab.restarts_s if now - t < RESTART_WINDOW_S]
+            lesson = session.lesson
+            if len(tab.restarts_s) >= MAX_RESTARTS:
+                LOGGER.error(
+                    "tab %s: the %s simulation failed again; not restarting it",
+                    client_id,
+                    lesson.name,
+                )
+                tab.session = None
+                session.close()
+                _notify(
+                    session.client,
+                    "The simulation stopped",
+                    "It failed repeatedly after an "
+                    "internal error (see the server log). Reload the page to start again.",
+                )
+                return
+            tab.restarts_s.append(now)
+            LOGGER.error(
+                "tab %s: the %s simulation stopped after an error; restarting it",
+                client_id,
+                lesson.name,
+            )
+            self._replace(tab, session.client, lesson.name)
+            _notify(
+                session.client,
+                "The simulation was restarted",
+                "It stopped after an internal error (see the server log); the lesson "
+                "started again with its default settings.",
+            )
+
+    # -- stopping ----------------------------------------------------------------------------------
 
     def stop(self) -> None:
-        """Stop every session and the server."""
-        for client_id in list(self.sessions):
-            self._close(client_id)
+        """Stop every session, the render processes and the server, within a few seconds.
+
+        The render processes go first: a report worker waiting on a long job is then released
+        at once instead of holding up its session's close.
+        """
+        with self._lock:
+            self._stopping = True
+            tabs = list(self._tabs.values())
+        self._supervisor_stop.set()
+        if isinstance(self.executor, RenderPool):
+            self.executor.shutdown(wait=True, cancel_futures=True, timeout_s=STOP_RENDER_TIMEOUT_S)
+        else:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+        sessions = [session for session in map(_take_session, tabs) if session is not None]
+        closers = [threading.Thread(target=session.close, daemon=True) for session in sessions]
+        for closer in closers:
+            closer.start()
+        deadline = time.monotonic() + STOP_SESSIONS_TIMEOUT_S
+        for closer in closers:
+            closer.join(max(0.0, deadline - time.monotonic()))
         self.viser.stop()
-        self.executor.shutdown(wait=True, cancel_futures=True)
         self.progress_queues.shutdown()
+        self._supervisor.join(1.0)
+
+
+def _take_session(tab: _Tab) -> LessonSession | None:
+    """The tab's session, taken away (a tab whose session is still being built is left to
+    close it itself: it sees the server stopping)."""
+    if not tab.lock.acquire(timeout=STOP_SESSIONS_TIMEOUT_S):
+        return None
+    try:
+        session, tab.session = tab.session, None
+        return session
+    finally:
+        tab.lock.release()
+
+
+def _simulation_alive(session: LessonSession) -> bool:
+    """Whether the session's simulation thread runs (or was stopped on purpose).
+
+    Reads the session's thread and stop flag until LessonSession reports a crash itself.
+    """
+    thread = getattr(session, "_thread", None)
+    stopped = getattr(session, "_stop", None)
+    if thread is None or thread.is_alive():
+        return True
+    return stopped is not None and stopped.is_set()
+
+
+def _notify(client: viser.ClientHandle, title: str, body: str) -> None:
+    """A red notification in the tab (best effort: the tab may be gone)."""
+    try:
+        client.add_notification(title, body, color="red", auto_close_seconds=12)
+    except Exception:  # the connection is closed; nobody to tell
+        LOGGER.debug("could not notify tab %s", client.client_id, exc_info=True)
 
 
 def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def serve(lesson_name: str | None = None, host: str = "127.0.0.1", port: int = 8080) -> None:
-    """Run the lab until Ctrl-C (``robot-lab serve``)."""
+def serve(
+    lesson_name: str | None = None,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    allowed_origins: Sequence[str] = (),
+) -> None:
+    """Run the lab until Ctrl-C or SIGTERM (``robot-lab serve``)."""
     from lessons import DEFAULT_LESSON, LESSONS, get_lesson
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    # websockets logs every refused handshake at INFO ("connection rejected (403 Forbidden)"),
+    # next to the lab's own line saying why.
+    logging.getLogger("websockets").setLevel(logging.WARNING)
     # A tab's last frame can be queued between its disconnect and its session's close; viser
     # drops it with a warning that means nothing to the person running the lab.
     warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
     name = lesson_name or DEFAULT_LESSON
     get_lesson(name)  # an unknown lesson is a clear error before anything starts
-    if not is_loopback(host):
-        print(
-            f"WARNING: binding {host}: anyone who can reach this machine on the network can "
-            "connect and drive the lab. There is no authentication.",
-            file=sys.stderr,
-        )
     print("Robot Control Lab: starting…", flush=True)
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     server: LabServer | None = None
     try:  # from the start: a Ctrl-C while the server starts up must stop it cleanly too
-        server = LabServer(LESSONS, name, host=host, port=port)
+        with _viser_banner_hidden():
+            server = LabServer(LESSONS, name, host=host, port=port, allowed_origins=allowed_origins)
+        if not is_loopback(host):
+            print(
+                f"WARNING: listening on {authority(host, server.port)}: anyone who can reach this "
+                "machine on the network can connect and drive the lab. There is no "
+                "authentication.",
+                file=sys.stderr,
+                flush=True,
+            )
+        if host in LOCAL_NAME_OF_WILDCARD:
+            print(
+                f"Robot Control Lab: from other machines: http://<this machine's address>:"
+                f"{server.port}",
+                flush=True,
+            )
         print(
             f"Robot Control Lab: open {server.url} in a browser (lesson: {name}). Ctrl-C stops.",
             flush=True,
@@ -231,5 +468,19 @@ def serve(lesson_name: str | None = None, host: str = "127.0.0.1", port: int = 8
         print("\nRobot Control Lab: stopping…", flush=True)
     finally:
         if server is not None:
-            server.stop()
+            # Stopping is bounded (a few seconds); a second Ctrl-C must not cut it short and
+            # leave the render process behind.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            with _viser_banner_hidden():
+                server.stop()
             print("Robot Control Lab: stopped.", flush=True)
+
+
+@contextlib.contextmanager
+def _viser_banner_hidden() -> Iterator[None]:
+    """viser prints its own panel (with ``http://:::8080`` for ``--host ::``) and "Server
+    stopped" even when not verbose; the lab prints the URL to open itself. For the CLI, which
+    owns the process's stdout."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
