@@ -1,11 +1,13 @@
 """``robot-lab``: serve the lab, list lessons, run a lesson headless.
 
-    robot-lab serve [--lesson NAME] [--host 127.0.0.1] [--port 8080]
+    robot-lab serve [--lesson NAME] [--host 127.0.0.1] [--port 8080] [--allow-origin ORIGIN ...]
     robot-lab lessons
     robot-lab run LESSON [--set NAME=VALUE ...] [--duration SECONDS] [--json] [--plot FILE.png]
 
-Bad input (an unknown lesson or parameter, a value that does not parse or is out of range) exits
-with code 2 and one line naming the parameter, the value and the valid range; never a traceback.
+Bad input (an unknown command, lesson or parameter, a value that does not parse or is out of
+range, a host or port the lab cannot listen on, a plot path it cannot write) exits with code 2
+and one line naming the value and what was expected; never a traceback, never argparse's usage
+block.
 """
 
 from __future__ import annotations
@@ -20,12 +22,14 @@ import sys
 # threads for 2 cores (../shared/MEASURED.md); must be set before numpy is imported.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from lab.errors import LabError, ParameterError
 from lab.parameters import param_specs, params_as_dict, parse_value, spec_named
 
 EXIT_BAD_INPUT = 2
+#: File types ``--plot`` can write (matplotlib's Agg canvas), by extension.
+PLOT_TYPES = (".png", ".svg", ".pdf", ".jpg", ".jpeg", ".webp", ".tif", ".tiff", ".eps", ".ps")
 #: Runs of at least this much simulated time [s] (about a second of wall time) show progress.
 PROGRESS_FROM_S = 30.0
 
@@ -49,8 +53,38 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (its usage block helps nobody find the problem)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _port(text: str) -> int:
+    """A ``--port`` value: an integer 0 … 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a port number; valid: 0 … 65535"
+        ) from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port; valid: 0 … 65535")
+    return port
+
+
+def _origin(text: str) -> str:
+    """An ``--allow-origin`` value, e.g. ``https://lab.example.edu``."""
+    from lab.server.origin import parse_origin
+
+    try:
+        return parse_origin(text)
+    except LabError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="robot-lab", description="Robot Control Lab")
+    parser = _OneLineParser(prog="robot-lab", description="Robot Control Lab")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     serve = commands.add_parser("serve", help="start the lab in the browser")
@@ -61,7 +95,17 @@ def _build_parser() -> argparse.ArgumentParser:
         help="address to bind (default: 127.0.0.1, this machine only)",
     )
     serve.add_argument(
-        "--port", type=int, default=8080, help="port (default: 8080; 0 = any free port)"
+        "--port", type=_port, default=8080, help="port (default: 8080; 0 = any free port)"
+    )
+    serve.add_argument(
+        "--allow-origin",
+        dest="allowed_origins",
+        action="append",
+        default=[],
+        type=_origin,
+        metavar="ORIGIN",
+        help="also accept pages from ORIGIN (repeatable), e.g. a proxy: "
+        "--allow-origin https://lab.example.edu (the lab's own address is always accepted)",
     )
     serve.set_defaults(handler=_serve)
 
@@ -142,6 +186,8 @@ def _run(args: argparse.Namespace) -> int:
     }
     params = dataclasses.replace(lesson.default_params(), **values)
     duration_s = _parse_duration(args.duration)
+    if args.plot:
+        _check_plot_path(args.plot)  # before the run, which can take a while
     simulated_s = duration_s if duration_s is not None else lesson.duration_s
     from lab.lesson import measure_reports_progress
 
@@ -161,6 +207,24 @@ def _run(args: argparse.Namespace) -> int:
     else:
         _print_table(lesson.title, run)
     return 0
+
+
+def _check_plot_path(path: str) -> None:
+    """A ``--plot`` path must name a file, of a type the figure can be written as, in a folder
+    that exists (matplotlib would silently write ``DIR.png`` for a folder ``DIR``)."""
+    if os.path.isdir(path):
+        raise LabError(
+            f"--plot {path}: is a folder; give a file name, e.g. --plot {path}/report.png"
+        )
+    extension = os.path.splitext(path)[1].lower()
+    if extension not in PLOT_TYPES:
+        raise LabError(
+            f"--plot {path}: unknown file type {extension or '(none)'}; end the name with .png "
+            f"(or {', '.join(PLOT_TYPES[1:])})"
+        )
+    folder = os.path.dirname(path) or "."
+    if not os.path.isdir(folder):
+        raise LabError(f"--plot {path}: the folder {folder} does not exist")
 
 
 def _write_plot(lesson: Any, run: Any, path: str) -> None:
@@ -222,7 +286,12 @@ def _format_value(value: Any) -> str:
 def _serve(args: argparse.Namespace) -> int:
     from lab.server.app import serve
 
-    serve(lesson_name=args.lesson, host=args.host, port=args.port)
+    serve(
+        lesson_name=args.lesson,
+        host=args.host,
+        port=args.port,
+        allowed_origins=tuple(args.allowed_origins),
+    )
     return 0
 
 

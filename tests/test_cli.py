@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import wait_until
 
 from lab.cli import main
 from lessons.pid_terms import LESSON
@@ -298,3 +299,139 @@ def test_the_table_prints_nested_results_as_indented_rows_not_python_literals(
     assert lines[gains + 1].startswith("    ") and lines[gains + 2].startswith("      kp"), (
         "each rule's gains as an indented block"
     )
+
+
+def _children(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (Linux /proc)."""
+    children = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as stat:
+                fields = stat.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            children.append(int(entry))
+    return children
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads child processes from /proc")
+def test_sigterm_with_tabs_open_stops_the_lab_and_its_render_process_within_seconds() -> None:
+    from lab.server.protocol_client import ProtocolClient
+
+    process = _start_server()
+    tabs = []
+    try:
+        printed = _read_until(process, "Ctrl-C stops")
+        url = printed.split("open ", 1)[1].split()[0]
+        tabs = [ProtocolClient(url) for _ in range(3)]
+        for tab in tabs:
+            tab.gui_uuid("Kp", timeout_s=60)  # its session is built
+        children = _children(process.pid)
+        assert children, "the render process should be a child of the server"
+        started = time.monotonic()
+        process.terminate()  # SIGTERM, as systemd or `kill` sends it
+        out = _rest_of_output(process)
+        took_s = time.monotonic() - started
+        assert process.returncode == 0, f"exit code {process.returncode}:\n{out}"
+        assert took_s < 6.0, f"stopping took {took_s:.1f} s:\n{out}"
+        assert "stopped" in out and "Traceback" not in out, out
+        wait_until(lambda: not any(_running(child) for child in children), 5, "the children")
+    finally:
+        for tab in tabs:
+            tab.close()
+        if process.poll() is None:
+            process.kill()
+
+
+@pytest.mark.parametrize(
+    ("name", "named"),
+    [("", ["is a folder", "report.png"]), ("out", ["unknown file type", ".png"])],
+    ids=["a folder", "no file type"],
+)
+def test_a_plot_path_that_is_not_an_image_file_exits_2_before_running(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, named: list[str]
+) -> None:
+    path = tmp_path / name if name else tmp_path
+    code = main(["run", "pid_terms", *SHORT, "--plot", str(path)])
+    captured = capsys.readouterr()
+    assert code == 2, f"--plot {path} should exit with code 2, not {code}"
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and all(text in lines[0] for text in named), captured.err
+    assert list(tmp_path.iterdir()) == [], "nothing written (matplotlib would write DIR.png)"
+    assert not Path(f"{path}.png").exists()
+
+
+#: Bad `robot-lab serve` input, and what its one line must say.
+BAD_SERVE_INPUT = [
+    (["--port", "abc"], ["--port", "'abc'", "not a port number", "0 … 65535"]),
+    (["--port", "70000"], ["--port", "70000", "0 … 65535"]),
+    (["--host", "nosuch.invalid"], ["nosuch.invalid", "not a name or address"]),
+    (["--host", "192.0.2.1"], ["192.0.2.1", "not an address of this machine"]),
+    (["--allow-origin", "evil"], ["--allow-origin", "'evil'", "https://"]),
+    (["--lesson", "nope"], ["nope", "pid_terms"]),
+    (["--bogus"], ["--bogus"]),
+]
+
+
+@pytest.mark.parametrize(
+    ("arguments", "named"), BAD_SERVE_INPUT, ids=[" ".join(a) for a, _ in BAD_SERVE_INPUT]
+)
+def test_bad_serve_input_exits_2_with_one_line_naming_the_real_problem(
+    arguments: list[str], named: list[str]
+) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "lab", "serve", "--port", "0", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2, f"exit code {result.returncode}:\n{result.stderr}"
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, f"exactly one line on stderr expected, got:\n{result.stderr}"
+    assert "busy" not in lines[0] and "usage:" not in lines[0]
+    for text in named:
+        assert text in lines[0], f"the message should mention {text!r}: {lines[0]}"
+
+
+@pytest.mark.parametrize("arguments", [[], ["frobnicate"], ["run"], ["lessons", "extra"]])
+def test_a_usage_error_is_one_line_and_exit_2(
+    capsys: pytest.CaptureFixture[str], arguments: list[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(arguments)
+    captured = capsys.readouterr()
+    assert exited.value.code == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "error:" in lines[0] and "--help" in lines[0], captured.err
+
+
+def _ipv6_loopback() -> bool:
+    try:
+        with socket.socket(socket.AF_INET6) as probe:
+            probe.bind(("::1", 0))
+    except OSError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _ipv6_loopback(), reason="no IPv6 loopback here")
+def test_serve_on_every_ipv6_interface_prints_an_address_a_browser_can_open() -> None:
+    process = _start_server("--host", "::")
+    try:
+        printed = _read_until(process, "Ctrl-C stops")
+        assert "open http://[::1]:" in printed, printed
+        assert ":::" not in printed.replace("[::]:", ""), f"a URL with ':::' printed:\n{printed}"
+    finally:
+        os.killpg(process.pid, signal.SIGINT)
+        _rest_of_output(process)
