@@ -350,7 +350,9 @@ class RenderPool(Executor):
             process.join(max(0.0, deadline - time.monotonic()))
         for process in processes:
             if process.is_alive():
-                LOGGER.warning("a render process did not stop in time; terminating it")
+                LOGGER.info(
+                    "a render process did not stop in time (still starting, or busy); terminating it"
+                )
                 process.terminate()
                 process.join(1.0)
             if process.is_alive():
