@@ -48,12 +48,17 @@ class LoopSafeEvent(asyncio.Event):
     """An ``asyncio.Event`` whose :meth:`set` may be called from any thread.
 
     On its loop's thread it sets at once; from another thread the set is scheduled on the
-    loop, which is the only thread that touches the waiters.
+    loop, which is the only thread that touches the waiters — unless ``deferred()`` says the
+    wake-up will come anyway (a message buffer inside an atomic block is woken by its end:
+    waking it for every message of a frame would only spin the loop).
     """
 
-    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, deferred: Callable[[], bool] = lambda: False
+    ) -> None:
         super().__init__()
         self._owner_loop = loop
+        self._deferred = deferred
 
     def set(self) -> None:
         try:
@@ -62,6 +67,8 @@ class LoopSafeEvent(asyncio.Event):
             running = None
         if running is self._owner_loop:
             super().set()
+            return
+        if self._deferred():
             return
         # A closed loop (the server has stopped) has nobody waiting.
         with contextlib.suppress(RuntimeError):
@@ -130,7 +137,7 @@ def _websockets_server() -> Server:
 def _make_buffer_safe(buffer: Any) -> None:
     """Swap a message buffer's wake-up event for a thread-safe one (on the loop)."""
     old = buffer.message_event
-    new = LoopSafeEvent(buffer.event_loop)
+    new = LoopSafeEvent(buffer.event_loop, deferred=lambda: buffer.atomic_counter > 0)
     if old.is_set():
         new.set()
     buffer.message_event = new

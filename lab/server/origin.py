@@ -108,14 +108,16 @@ class OriginPolicy:
         """The policy of a server bound to ``bound_host``:``port``.
 
         Own names: the loopback names, the bound host, and for a server bound to every
-        interface this machine's host name; plus the host of each allowed origin (a proxy may
+        interface this machine's host name (also as ``NAME.local``, as mDNS announces it; no
+        DNS lookup: that can hang offline); plus the host of each allowed origin (a proxy may
         pass its own name on).
         """
         origins = frozenset(parse_origin(origin) for origin in allowed_origins)
         names = {*LOOPBACK_NAMES}
         wildcard = bound_host in WILDCARD_HOSTS
         if wildcard:
-            names.update({socket.gethostname(), socket.getfqdn()})
+            hostname = socket.gethostname()
+            names.update({hostname, f"{hostname}.local"})
         else:
             names.add(bound_host)
         hosts = {authority(name, port) for name in names if name}
