@@ -542,3 +542,19 @@ def test_after_the_render_process_is_killed_the_next_report_comes_from_a_new_one
             assert old_pid not in pool.pids  # type: ignore[attr-defined]
     finally:
         lab_server.stop()
+
+
+def test_a_lesson_pick_that_arrives_after_its_tab_left_builds_nothing() -> None:
+    lab_server = LabServer(LESSONS, "pid_terms", port=0, render_processes=0)
+    try:
+        tab = ProtocolClient(lab_server.url)
+        wait_until(lambda: len(lab_server.sessions) == 1, what="the session")
+        (client,) = lab_server.viser.get_clients().values()
+        tab.close()
+        wait_until(lambda: not lab_server.sessions, what="the session to close")
+        # What the picker's callback does when viser runs it late, after the disconnect.
+        lab_server._switch(client, "lqr")
+        assert not lab_server.sessions, "a session for a tab that is gone"
+        assert not _threads_named("sim-")
+    finally:
+        lab_server.stop()

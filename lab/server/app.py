@@ -292,7 +292,10 @@ class LabServer:
     def _switch(self, client: viser.ClientHandle, lesson_name: str) -> None:
         if lesson_name not in self.lessons:
             return
-        tab = self._tab(client.client_id)
+        with self._lock:  # a pick queued just before the tab left finds no tab: nothing to do
+            tab = self._tabs.get(client.client_id)
+        if tab is None:
+            return
         with tab.lock:
             if tab.departed or self._stopping:
                 return
