@@ -19,7 +19,8 @@ import os
 import sys
 
 # Small linear algebra has a long latency tail when OpenBLAS threads fight the simulation
-# threads for 2 cores (../shared/MEASURED.md); must be set before numpy is imported.
+# threads for 2 cores (14-state LQR p75: 8 ms, 0.35 ms with one thread); must be set before numpy
+# is imported.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from collections.abc import Sequence
 from typing import Any, NoReturn
