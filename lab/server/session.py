@@ -265,11 +265,22 @@ class LessonSession:
         try:
             self._reset(self.simulation, self.params, pacer)
             self.tab.controls.notify(f"**The arm was reset** after an error: {error}")
+            self.client.add_notification(
+                "The arm was reset after an internal error",
+                f"{error} (see the server log). The lesson goes on from its start.",
+                color="red",
+                auto_close_seconds=10,
+            )
         except Exception:
             LOGGER.exception("session %s: the reset failed too", self.client.client_id)
         return True
 
     # -- lifecycle ----------------------------------------------------------------------------
+
+    @property
+    def failed(self) -> bool:
+        """Whether the simulation thread has given up (it kept failing) without being closed."""
+        return not self._thread.is_alive() and not self._stop.is_set()
 
     def release_gui(self) -> tuple[viser.PanelHandle, Callable[[], None]]:
         """After :meth:`close`: clear this lesson's scene, and hand over the right-hand panel
