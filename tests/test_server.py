@@ -590,3 +590,19 @@ def test_a_lesson_pick_that_arrives_after_its_tab_left_builds_nothing() -> None:
         assert not _threads_named("sim-")
     finally:
         lab_server.stop()
+
+
+def test_each_tab_shows_how_fast_its_arm_runs_against_real_time(two_tabs) -> None:
+    first, first_session, _, _ = two_tabs
+    wait_until(
+        lambda: "× real time" in first_session.tab.controls.status.content,
+        what="the real-time factor in the status line",
+    )
+    factor = first_session.stats.real_time_factor
+    assert 0.0 < factor < 1.5, f"the arm runs at {factor:.2f}× real time"
+    first.wait_for(
+        lambda m: (
+            m.get("type") == "GuiUpdateMessage"
+            and "× real time" in str(m.get("updates", {}).get("_markdown", ""))
+        )
+    )

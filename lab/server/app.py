@@ -37,6 +37,7 @@ import viser
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lab.server import guards
+from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
 from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
@@ -48,6 +49,8 @@ LOGGER = logging.getLogger("lab.server")
 SWITCH_INTERVAL_S = 0.0005
 #: How often the supervisor looks for a session whose simulation thread died [s].
 SUPERVISE_PERIOD_S = 0.5
+#: Memory freed by closed sessions is handed back at most this often [s].
+TRIM_PERIOD_S = 5.0
 #: A tab's session is restarted at most MAX_RESTARTS times within RESTART_WINDOW_S [s].
 MAX_RESTARTS = 3
 RESTART_WINDOW_S = 60.0
@@ -327,11 +330,21 @@ class LabServer:
     # -- supervision -------------------------------------------------------------------------------
 
     def _supervise(self) -> None:
-        """Restart the session of a tab whose simulation thread died of an error."""
+        """Restart the session of a tab whose simulation thread died of an error; give the
+        memory of closed sessions back to the system (see :mod:`lab.server.memory`)."""
+        seen: set[int] = set()
+        last_trim_s = time.monotonic()
         while not self._supervisor_stop.wait(SUPERVISE_PERIOD_S):
-            for client_id, session in self.sessions.items():
+            sessions = self.sessions
+            for client_id, session in sessions.items():
                 if session.failed:
                     self._restart(client_id, session)
+            live = {id(session) for session in sessions.values()}
+            if seen - live and time.monotonic() - last_trim_s > TRIM_PERIOD_S:
+                release_freed_memory()
+                last_trim_s = time.monotonic()
+                seen = live
+            seen |= live
 
     def _restart(self, client_id: int, session: LessonSession) -> None:
         with self._lock:

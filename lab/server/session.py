@@ -29,7 +29,7 @@ from lab.server.layout import REPORT_PANEL_WIDTH_PX, TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
 from lab.server.panels.controls import NEW_STEP, PUSH, RESET
 from lab.server.push import live_site_force_n
-from lab.server.report import ProgressQueues, RenderedReport, ReportWorker
+from lab.server.report import ProgressQueues
 from lab.server.scene import ArmView
 from lab.server.task_space import TaskSpaceControls
 from lab.sim.divergence import Divergence
@@ -110,8 +110,8 @@ class LessonSession:
         self.tab = build_tab(context, lesson_names, on_pick_lesson, self._set_param, self.command)
         self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
-        self.report_worker = ReportWorker(lesson, executor, self._show_report, self._show_error)
-        self._submit(self._params)
+        self.tab.report.start(lesson, executor, client, self.stats, self._stop)
+        self.tab.report.submit(self._params)
         self._thread = threading.Thread(
             target=self._run_loop, name=f"sim-{client.client_id}", daemon=True
         )
@@ -134,28 +134,7 @@ class LessonSession:
             self._params = dataclasses.replace(self._params, **{name: value})
             self._params_version += 1
             params = self._params
-        self._submit(params)
-
-    def _submit(self, params: Any) -> None:
-        self.tab.report.requested()
-        self.report_worker.submit(params)
-
-    # -- the report worker's thread -----------------------------------------------------------
-
-    def _show_report(self, report: RenderedReport) -> None:
-        if self._stop.is_set():
-            return
-        self.tab.report.show(self.client, report)
-        latency = time.perf_counter() - report.requested_at_s
-        self.stats.reports += 1
-        self.stats.last_report_latency_s = latency
-        self.stats.report_latencies_s.append(latency)
-
-    def _show_error(self, message: str) -> None:
-        self.tab.report.failed()
-        self.client.add_notification(
-            "Could not run the lesson", message, color="red", auto_close_seconds=8
-        )
+        self.tab.report.submit(params)
 
     # -- the simulation thread ----------------------------------------------------------------
 
@@ -247,13 +226,11 @@ class LessonSession:
         LOGGER.info("session %s diverged: %s", self.client.client_id, divergence.reason)
         cause = self.tab.push.blame(simulation) or self.lesson.hint_after_divergence(params)
         self._reset(simulation, params, pacer)
-        message = (
+        self.tab.controls.alert(
+            self.client,
+            "The loop went unstable",
             f"At t = {divergence.time_s:.2f} s {divergence.reason}. The arm was reset to its "
-            f"start. {cause}"
-        )
-        self.tab.controls.notify(f"**The loop went unstable.** {message}")
-        self.client.add_notification(
-            "The loop went unstable", message, color="red", auto_close_seconds=10
+            f"start. {cause}",
         )
 
     def _recover_from_error(self, error: Exception, pacer: RealTimePacer, failures: int) -> bool:
@@ -264,12 +241,10 @@ class LessonSession:
             return False
         try:
             self._reset(self.simulation, self.params, pacer)
-            self.tab.controls.notify(f"**The arm was reset** after an error: {error}")
-            self.client.add_notification(
+            self.tab.controls.alert(
+                self.client,
                 "The arm was reset after an internal error",
                 f"{error} (see the server log). The lesson goes on from its start.",
-                color="red",
-                auto_close_seconds=10,
             )
         except Exception:
             LOGGER.exception("session %s: the reset failed too", self.client.client_id)
@@ -316,4 +291,4 @@ class LessonSession:
             controls.close()
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
-        self.report_worker.close(report_timeout_s)
+        self.tab.report.worker.close(report_timeout_s)

@@ -97,6 +97,11 @@ class ControlsPanel:
         """Show ``text`` under the status line for :data:`NOTICE_S` seconds."""
         self._notice = (time.perf_counter() + NOTICE_S, text)
 
+    def alert(self, client: viser.ClientHandle, title: str, text: str) -> None:
+        """Tell the student: a red notification, and the same under the status line."""
+        self.notify(f"**{title}.** {text}")
+        client.add_notification(title, text, color="red", auto_close_seconds=10)
+
     def show_live(self, time_s: float, real_time_factor: float) -> None:
         """The status line: the live arm's clock and how fast it runs, and the notice while it
         lasts."""

@@ -6,13 +6,14 @@ from __future__ import annotations
 import math
 import threading
 import time
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
 import viser
 
-from lab.lesson import LessonRun
-from lab.server.report import RenderedReport
+from lab.lesson import Lesson, LessonRun
+from lab.server.report import RenderedReport, ReportWorker
 
 #: The report image's label (benchmarks and tests find the image by it).
 REPORT_IMAGE_LABEL = "report: a headless run of the current settings (⤢ below it: full size)"
@@ -67,6 +68,41 @@ class ReportView:
     def failed(self) -> None:
         """The newest request failed: the image shows the last good run."""
         self.image.label = REPORT_IMAGE_LABEL
+
+    # -- its worker ---------------------------------------------------------------------------
+
+    def start(
+        self,
+        lesson: Lesson[Any, Any],
+        executor: Executor,
+        client: viser.ClientHandle,
+        stats: Any,
+        stop: threading.Event,
+    ) -> None:
+        """Start the tab's :class:`ReportWorker`; each report lands here (counted in ``stats``:
+        ``reports``, ``last_report_latency_s``, ``report_latencies_s``) until ``stop`` is set."""
+
+        def on_report(report: RenderedReport) -> None:
+            if stop.is_set():
+                return
+            self.show(client, report)
+            latency = time.perf_counter() - report.requested_at_s
+            stats.reports += 1
+            stats.last_report_latency_s = latency
+            stats.report_latencies_s.append(latency)
+
+        def on_error(message: str) -> None:
+            self.failed()
+            client.add_notification(
+                "Could not run the lesson", message, color="red", auto_close_seconds=8
+            )
+
+        self.worker = ReportWorker(lesson, executor, on_report, on_error)
+
+    def submit(self, params: Any) -> None:
+        """Ask for the report of ``params`` (the newest request wins)."""
+        self.requested()
+        self.worker.submit(params)
 
 
 def challenges_markdown(run: LessonRun[Any, Any] | None) -> str:
