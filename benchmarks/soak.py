@@ -185,7 +185,7 @@ def client_main() -> None:
 # -- the server side (benchmarks/run.py) --------------------------------------------------------
 
 
-def bench_soak(summary: Any, cycles: int = 300, settle_s: float = 10.0) -> None:
+def bench_soak(summary: Any, cycles: int = 300, settle_s: float = 15.0) -> None:
     """Benchmark 6: sessions, threads and RSS before and after ``cycles`` connect/disconnects."""
     import threading
 

@@ -50,7 +50,7 @@ SWITCH_INTERVAL_S = 0.0005
 #: How often the supervisor looks for a session whose simulation thread died [s].
 SUPERVISE_PERIOD_S = 0.5
 #: Memory freed by closed sessions is handed back at most this often [s].
-TRIM_PERIOD_S = 5.0
+TRIM_PERIOD_S = 10.0
 #: A tab's session is restarted at most MAX_RESTARTS times within RESTART_WINDOW_S [s].
 MAX_RESTARTS = 3
 RESTART_WINDOW_S = 60.0
@@ -332,19 +332,19 @@ class LabServer:
     def _supervise(self) -> None:
         """Restart the session of a tab whose simulation thread died of an error; give the
         memory of closed sessions back to the system (see :mod:`lab.server.memory`)."""
-        seen: set[int] = set()
+        seen: set[int] = set()  # tabs seen since the last trim
         last_trim_s = time.monotonic()
         while not self._supervisor_stop.wait(SUPERVISE_PERIOD_S):
-            sessions = self.sessions
-            for client_id, session in sessions.items():
+            for client_id, session in self.sessions.items():
                 if session.failed:
                     self._restart(client_id, session)
-            live = {id(session) for session in sessions.values()}
-            if seen - live and time.monotonic() - last_trim_s > TRIM_PERIOD_S:
-                release_freed_memory()
+            with self._lock:
+                tabs = set(self._tabs)
+            if seen - tabs and time.monotonic() - last_trim_s > TRIM_PERIOD_S:
+                release_freed_memory()  # some tab has gone since the last trim
                 last_trim_s = time.monotonic()
-                seen = live
-            seen |= live
+                seen = set()
+            seen |= tabs
 
     def _restart(self, client_id: int, session: LessonSession) -> None:
         with self._lock:

@@ -4,7 +4,8 @@ A closed tab's session frees its MuJoCo data, meshes and message buffers, but gl
 freed pages in its per-thread arenas: measured over 300 connect/disconnect cycles, the server's
 RSS grew by ~685 MB with no session or Python object left alive, and ``malloc_trim(0)`` brought
 it back to ~90 MB above the start, flat from one hundred cycles to the next (benchmark 6). So the
-server trims after tabs close.
+server collects and trims after tabs close (a full collection, at most every
+``TRIM_PERIOD_S``).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+import gc
 import logging
 
 LOGGER = logging.getLogger("lab.server")
@@ -29,8 +31,9 @@ def _libc() -> ctypes.CDLL | None:
 
 
 def release_freed_memory() -> bool:
-    """Return freed heap pages to the system (glibc's ``malloc_trim``); False where there is
-    no glibc (nothing to do there)."""
+    """Collect the garbage closed sessions left in reference cycles, then return freed heap
+    pages to the system (glibc's ``malloc_trim``); False where there is no glibc."""
+    gc.collect()
     libc = _libc()
     if libc is None:
         return False
