@@ -22,6 +22,9 @@ import sys
 # threads for 2 cores (14-state LQR p75: 8 ms, 0.35 ms with one thread); must be set before numpy
 # is imported.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# Nothing in the lab renders with MuJoCo's OpenGL; without this `import mujoco` loads glfw, which
+# runs a Python subprocess per candidate library (~50 ms) in every process, the render one too.
+os.environ.setdefault("MUJOCO_GL", "disable")
 from collections.abc import Sequence
 from typing import Any, NoReturn
 

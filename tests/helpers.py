@@ -32,3 +32,10 @@ def counting_experiment_run(params, progress):  # type: ignore[no-untyped-def]
 def counting_experiment_draw(figure, result) -> None:  # type: ignore[no-untyped-def]
     axes = figure.subplots()
     axes.bar(["kp", "2 kp"], [result.data, 2 * result.data])
+
+
+def imported(module_name: str) -> bool:
+    """Whether this process has imported ``module_name`` (run in a render process)."""
+    import sys
+
+    return module_name in sys.modules

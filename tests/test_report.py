@@ -63,9 +63,13 @@ def test_a_job_whose_process_dies_fails_with_a_message_instead_of_hanging(pool) 
 
 def test_cancelling_a_queued_job_cancels_it(pool) -> None:
     blocker = pool.submit(time.sleep, 1.0)
-    queued = pool.submit(time.sleep, 60)
-    assert queued.cancel() and queued.cancelled()
+    # A process pool hands the next job or two to its process at once (those run); the last of
+    # several is still queued.
+    queued = [pool.submit(time.sleep, 60) for _ in range(4)]
+    assert queued[-1].cancel() and queued[-1].cancelled()
     blocker.result(timeout=30)
+    for future in queued[:-1]:
+        future.cancel()
 
 
 def test_stopping_terminates_a_busy_process_and_fails_its_job() -> None:
@@ -146,3 +150,16 @@ def test_render_report_is_what_the_worker_runs() -> None:
     lesson = LESSONS["pid_terms"]
     run, image = render_report(lesson, lesson.default_params())
     assert image.ndim == 3 and image.shape[2] == 3 and run.params == lesson.default_params()
+
+
+def test_the_render_process_leaves_mujocos_opengl_and_its_subprocesses_alone() -> None:
+    """glfw runs a Python subprocess at import; one that outlives a render process stopped
+    during its imports prints a BrokenPipeError traceback into the server's terminal."""
+    from helpers import imported
+
+    render_pool = RenderPool(1)
+    try:
+        assert render_pool.submit(imported, "mujoco").result(timeout=120)
+        assert not render_pool.submit(imported, "glfw").result(timeout=30)
+    finally:
+        render_pool.shutdown(wait=True, cancel_futures=True, timeout_s=1.0)

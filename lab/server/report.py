@@ -20,6 +20,7 @@ import functools
 import logging
 import multiprocessing
 import multiprocessing.connection
+import os
 import queue
 import signal
 import threading
@@ -141,9 +142,17 @@ def start_render_pool(workers: int = 1) -> ProcessPoolExecutor:
     The workers ignore Ctrl-C (the server stops them): SIGINT is ignored while they are spawned,
     so that they inherit that from their first instruction — a Ctrl-C during their imports would
     otherwise print a traceback — and again by their initializer.
+
+    They start with MuJoCo's OpenGL off (``MUJOCO_GL=disable``, unless set): nothing here renders
+    with it, and ``import mujoco`` would otherwise load glfw, which runs a Python subprocess per
+    candidate library to read its version. A render process stopped during its imports leaves
+    that subprocess printing a BrokenPipeError traceback into the server's terminal.
     """
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main_thread else None
+    gl_unset = "MUJOCO_GL" not in os.environ
+    if gl_unset:  # for the spawn only: the children copy the environment when they start
+        os.environ["MUJOCO_GL"] = "disable"
     try:
         pool = ProcessPoolExecutor(
             max_workers=workers,
@@ -155,6 +164,8 @@ def start_render_pool(workers: int = 1) -> ProcessPoolExecutor:
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
+        if gl_unset:
+            os.environ.pop("MUJOCO_GL", None)
     return pool
 
 
