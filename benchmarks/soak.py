@@ -137,11 +137,17 @@ async def run_load_clients(port: int, tabs: int, seconds: float) -> dict[str, An
     kp = clients[0].find_gui("GuiSliderMessage", "Kp")
     start = time.perf_counter()
 
+    dropped_after_s: list[float] = []
+
     async def spam() -> int:
         sent = 0
         while time.perf_counter() - start < seconds and kp is not None:
             sent += 1
-            await clients[0].send(gui_update(kp["uuid"], 20.0 + (sent % 200) * 0.5))
+            try:
+                await clients[0].send(gui_update(kp["uuid"], 20.0 + (sent % 200) * 0.5))
+            except Exception:  # the server closed the spamming tab's connection
+                dropped_after_s.append(time.perf_counter() - start)
+                break
             await asyncio.sleep(max(0.0, start + sent / SPAM_RATE_HZ - time.perf_counter()))
         return sent
 
@@ -164,7 +170,11 @@ async def run_load_clients(port: int, tabs: int, seconds: float) -> dict[str, An
     print("phase done", flush=True)
     for client in clients:
         await client.close()
-    return {"spam_sent": sent, "latencies_s": latencies}
+    return {
+        "spam_sent": sent,
+        "spam_dropped_after_s": dropped_after_s[0] if dropped_after_s else None,
+        "latencies_s": latencies,
+    }
 
 
 def client_main() -> None:
@@ -251,26 +261,32 @@ def bench_load(summary: Any, tabs: int = 20, seconds: float = 120.0) -> None:
     from run import lab_server, ms, pct, section
 
     section(f"7. Load: {tabs} tabs for {seconds:.0f} s, tab 0 sends a slider {SPAM_RATE_HZ:.0f}×/s")
-    marks: dict[str, list[tuple[float, float]]] = {}
+    marks: dict[str, dict[int, tuple[float, float]]] = {}
     with lab_server() as server:
 
         def on_phase(name: str) -> None:
-            sessions = list(server.sessions.values())
-            marks[name] = [(s.simulation.time_s, time.perf_counter()) for s in sessions]
+            marks[name] = {
+                client_id: (session.simulation.time_s, time.perf_counter())
+                for client_id, session in server.sessions.items()
+            }
 
         result = run_client_process(
             ["load", str(server.port), "--tabs", str(tabs), "--seconds", str(seconds)],
             seconds + 300,
             on_phase,
         )
-    live, done = marks.get("live", []), marks.get("done", [])
+    live, done = marks.get("live", {}), marks.get("done", {})
     factors = [
-        (t1 - t0) / (w1 - w0)
-        for (t0, w0), (t1, w1) in zip(live, done, strict=False)
-        if w1 > w0 and t1 >= t0
+        (done[k][0] - live[k][0]) / (done[k][1] - live[k][1])
+        for k in live.keys() & done.keys()
+        if done[k][0] >= live[k][0]  # (a reset restarts a tab's clock: not counted)
     ]
     latencies = result["latencies_s"]
-    print(f"  spam messages sent: {result['spam_sent']}")
+    dropped = result.get("spam_dropped_after_s")
+    print(
+        f"  spam messages sent: {result['spam_sent']}"
+        + (f" (the server closed that tab after {dropped:.1f} s)" if dropped else "")
+    )
     if factors:
         print(
             f"  real-time factor per tab: median {statistics.median(factors):.3f}, "
