@@ -7,6 +7,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -202,12 +203,17 @@ def test_an_unknown_push_direction_is_a_clear_error() -> None:
         push.disturbance(params, 0.0)
 
 
+def chart_update(client: ProtocolClient, prop: str) -> Any:
+    """The value of the first update of ``prop`` sent to the tab's (kept) scope chart."""
+    message = client.wait_for(lambda m: prop in (m.get("updates") or {}))
+    return message["updates"][prop]
+
+
 def test_a_lesson_declares_what_its_live_scope_plots(tab) -> None:
     client, session = tab
-    message = client.wait_for(lambda m: "series" in (m.get("props") or {}))
-    labels = [series["label"] for series in message["props"]["series"]]
+    labels = [series["label"] for series in chart_update(client, "series")]
     assert labels == ["t − now [s]", "x [m]", "z [m]", "|F| [N]"]
-    axes = [axis.get("label") for axis in message["props"]["axes"]]
+    axes = [axis.get("label") for axis in chart_update(client, "axes")]
     assert axes == ["time before now [s]", "tip position [m]", "force [N]"]
     wait_until(lambda: len(session.tab.scope.samples) > 10, what="scope samples")
     sample = session.tab.scope.samples[-1]

@@ -23,6 +23,7 @@ import viser
 
 from lab.errors import LabError
 from lab.lesson import Lesson
+from lab.server.frame import TabFrame
 from lab.server.report import InlineExecutor, ProgressQueues, start_render_pool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
 from lab.sim.mujoco_logging import quiet_mujoco_logging
@@ -109,6 +110,7 @@ class LabServer:
         self.default_lesson = default_lesson
         self.frame_rate_hz = frame_rate_hz
         self._models: dict[str, mujoco.MjModel] = {}
+        self._frames: dict[int, TabFrame] = {}
         self._sessions: dict[int, LessonSession] = {}
         self._sessions_lock = threading.Lock()
         _check_port_free(host, port)
@@ -152,51 +154,64 @@ class LabServer:
         return model
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        self._open(client, self.default_lesson)
-
-    def _open(
-        self, client: viser.ClientHandle, lesson_name: str, panel: viser.PanelHandle | None = None
-    ) -> None:
-        lesson = self.lessons[lesson_name]
         titles = {name: entry.title for name, entry in self.lessons.items()}
+        frame = TabFrame(client, titles, self.default_lesson, lambda: self._switch(client))
+        with self._sessions_lock:
+            self._frames[client.client_id] = frame
+        with frame.switch_lock:
+            self._open(frame, self.default_lesson)
+
+    def _open(self, frame: TabFrame, lesson_name: str) -> None:
         session = LessonSession(
-            client,
-            lesson,
+            frame,
+            self.lessons[lesson_name],
             self._model(lesson_name),
-            titles,
-            on_pick_lesson=lambda name: self._switch(client, name),
             executor=self.executor,
             progress_queues=self.progress_queues,
             frame_rate_hz=self.frame_rate_hz,
-            panel=panel,
         )
         with self._sessions_lock:
-            self._sessions[client.client_id] = session
+            self._sessions[frame.client.client_id] = session
 
-    def _switch(self, client: viser.ClientHandle, lesson_name: str) -> None:
-        if lesson_name not in self.lessons:
-            return
+    def _switch(self, client: viser.ClientHandle) -> None:
+        """Open the lesson the tab's picker shows (viser's thread pool). One switch at a time
+        per tab; picks made meanwhile are served by the switch that runs after, which opens
+        the newest."""
         with self._sessions_lock:
-            session = self._sessions.pop(client.client_id, None)
-        if session is None:
+            frame = self._frames.get(client.client_id)
+        if frame is None:
             return
-        session.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
-        panel, remove_old_widgets = session.release_gui()
-        self._open(client, lesson_name, panel)
-        remove_old_widgets()
+        with frame.switch_lock:
+            lesson_name = frame.picked_lesson()
+            with self._sessions_lock:
+                session = self._sessions.get(client.client_id)
+                if session is None or lesson_name is None or session.lesson.name == lesson_name:
+                    return
+                del self._sessions[client.client_id]
+            session.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
+            session.release()
+            self._open(frame, lesson_name)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self._close(client.client_id)
 
     def _close(self, client_id: int) -> None:
         with self._sessions_lock:
-            session = self._sessions.pop(client_id, None)
-        if session is not None:
-            session.close()
+            frame = self._frames.pop(client_id, None)
+        if frame is None:
+            return
+        frame.close()
+        with frame.switch_lock:  # after a switch in progress, whose session is then closed
+            with self._sessions_lock:
+                session = self._sessions.pop(client_id, None)
+            if session is not None:
+                session.close()
 
     def stop(self) -> None:
         """Stop every session and the server."""
-        for client_id in list(self.sessions):
+        with self._sessions_lock:
+            client_ids = list(self._frames)
+        for client_id in client_ids:
             self._close(client_id)
         self.viser.stop()
         self.executor.shutdown(wait=True, cancel_futures=True)

@@ -1,5 +1,7 @@
-"""One tab's page, built from the lesson's declaration: the controls docked left, the report,
-live scope, experiments, sweep and lesson text in tabs docked right."""
+"""One lesson's page in a tab, built from its declaration into the tab's frame (see
+:mod:`lab.server.frame`): its controls under the frame's heading on the left, its report and
+live scope on the frame's Report tab, and its experiments, sweep and lesson text in tabs of its
+own beside it."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from typing import Any
 import viser
 
 from lab.lesson import Lesson
+from lab.server.frame import TabFrame
 from lab.server.panels.controls import ControlsPanel
 from lab.server.panels.downloads import DownloadsPanel
 from lab.server.panels.experiments import ExperimentsPanel
@@ -22,14 +25,14 @@ from lab.server.push import LivePush
 from lab.server.report import ProgressQueues
 from lab.server.widgets import ParamChange
 
-#: Widths of the docked control panel (left) and report panel (right) [px].
-CONTROL_PANEL_WIDTH_PX = 380
-REPORT_PANEL_WIDTH_PX = 560
-
 
 @dataclass
 class TabLayout:
-    """The panels of one tab."""
+    """The panels of one lesson in a tab.
+
+    Attributes:
+        tabs: The lesson's own tabs of the right-hand panel (the frame's Report tab is not one).
+    """
 
     controls: ControlsPanel
     push: LivePush
@@ -38,22 +41,21 @@ class TabLayout:
     experiments: ExperimentsPanel | None
     sweep: SweepPanel
     downloads: DownloadsPanel
-    panel: Any
+    tabs: tuple[viser.GuiTabHandle, ...]
 
-    def widgets(self, gui: viser.GuiApi) -> tuple[Any, ...]:
-        """Every widget this lesson put in the tab: its tabs of the right-hand panel and the
-        top-level widgets of the left one (not the panel itself, which a lesson switch keeps:
-        a docked panel whose tabs all go, or that is made anew, can come back at viser's
-        narrow default width)."""
-        root = gui._container_handle_from_uuid["root"]
-        return (*self.panel._tab_handles, *root._children.values())
+    def close(self) -> None:
+        """Stop every update this lesson makes to the frame's widgets, and its pending
+        write-backs (the lesson's threads have stopped or are stopping)."""
+        self.report.close()
+        self.scope.close()
+        self.controls.close()
+        self.push.controls.close()
 
-    def place_panels(self, gui: viser.GuiApi) -> None:
-        """Dock the controls left and the report panel right, at their widths."""
-        self.panel.dock_right()
-        self.panel.set_width(REPORT_PANEL_WIDTH_PX)
-        gui.main_panel.dock_left()
-        gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
+    def remove(self) -> None:
+        """Remove this lesson's own widgets: its tabs and its part of the left panel."""
+        for tab in self.tabs:
+            tab.remove()
+        self.controls.remove()
 
 
 @dataclass(frozen=True)
@@ -81,45 +83,35 @@ class TabContext:
 
 def build_tab(
     context: TabContext,
-    lesson_names: dict[str, str],
-    on_pick_lesson: Callable[[str], None],
+    frame: TabFrame,
     on_change: ParamChange,
     on_action: Callable[[str], None],
-    panel: viser.PanelHandle | None = None,
 ) -> TabLayout:
-    """Add every panel of ``context.lesson`` to the tab.
-
-    Args:
-        panel: The right-hand panel of the lesson shown before in this tab, kept across a
-            lesson switch (see :meth:`TabLayout.remove`); None makes a new one.
-    """
+    """Add every panel of ``context.lesson`` to the tab's frame."""
     client, lesson = context.client, context.lesson
     gui = client.gui
-    controls = ControlsPanel(
-        gui, lesson, context.params(), lesson_names, on_pick_lesson, on_change, on_action
-    )
+    frame.show_lesson(lesson)
+    controls = ControlsPanel(gui, lesson, context.params(), frame.status, on_change, on_action)
     with controls.actions_folder:
         push = LivePush(gui, lesson, context.model)
-    kept = panel is not None
-    panel = panel if panel is not None else gui.add_panel()
-    with panel.add_tab("Report", viser.Icon.CHART_LINE):
-        report = ReportView(gui, controls.challenges)
-        scope = ScopePanel(gui, lesson.scope)
+    report = ReportView(client, frame.report_image, controls.challenges)
+    scope = ScopePanel(client, frame.scope_chart, lesson.scope)
+    tabs = []
     experiments = None
     if lesson.experiments:
-        with panel.add_tab("Experiments", viser.Icon.FLASK):
+        tabs.append(frame.panel.add_tab("Experiments", viser.Icon.FLASK))
+        with tabs[-1]:
             experiments = ExperimentsPanel(
                 gui, lesson, context.params, context.executor, context.progress_queues, context.stop
             )
-    with panel.add_tab("Sweep", viser.Icon.CHART_DOTS):
+    tabs.append(frame.panel.add_tab("Sweep", viser.Icon.CHART_DOTS))
+    with tabs[-1]:
         sweep = SweepPanel(
             gui, lesson, context.params, context.executor, context.progress_queues, context.stop
         )
-    with panel.add_tab("Lesson", viser.Icon.BOOK):
+    tabs.append(frame.panel.add_tab("Lesson", viser.Icon.BOOK))
+    with tabs[-1]:
         gui.add_markdown(lesson.narrative)
     with controls.downloads_folder:
         downloads = DownloadsPanel(gui, client, lesson, lambda: report.last, context.executor)
-    layout = TabLayout(controls, push, report, scope, experiments, sweep, downloads, panel)
-    if not kept:  # placing a docked panel again collapses it to viser's default width
-        layout.place_panels(gui)
-    return layout
+    return TabLayout(controls, push, report, scope, experiments, sweep, downloads, tuple(tabs))

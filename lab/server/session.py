@@ -17,15 +17,14 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
 from concurrent.futures import Executor
 from typing import Any
 
 import mujoco
-import viser
 
 from lab.lesson import Lesson
-from lab.server.layout import REPORT_PANEL_WIDTH_PX, TabContext, build_tab
+from lab.server.frame import TabFrame
+from lab.server.layout import TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
 from lab.server.panels.controls import NEW_STEP, PUSH, RESET
 from lab.server.push import live_site_force_n
@@ -39,7 +38,8 @@ LOGGER = logging.getLogger("lab.server")
 
 #: Scene updates per second for each tab.
 FRAME_RATE_HZ = 40.0
-#: Between a closed lesson's last updates and the removal of its widgets [s].
+#: Between a closed lesson's last updates and the removal of its own widgets [s] (see
+#: :meth:`LessonSession.release`).
 RELEASE_PAUSE_S = 0.4
 #: A simulation thread that fails this many frames in a row gives up (and says so).
 MAX_FAILED_FRAMES = 5
@@ -63,31 +63,25 @@ class LessonSession:
     """A lesson running live in one tab.
 
     Args:
-        client: The tab.
+        frame: The tab's frame (its client is the tab), kept across its lessons.
         lesson: The lesson to run.
         model: Its compiled MJCF (shared read-only; the simulation copies it).
-        lesson_names: name → title of every lesson, for the picker.
-        on_pick_lesson: Called with a lesson name when the user picks another lesson.
         executor: Where headless runs and plots are computed (the server's render process).
         progress_queues: Where experiments' progress comes back from (default: same process).
         frame_rate_hz: Scene update rate.
-        panel: The right-hand panel a previous lesson in this tab left (see
-            :meth:`release_gui`); None makes a new one.
     """
 
     def __init__(
         self,
-        client: viser.ClientHandle,
+        frame: TabFrame,
         lesson: Lesson[Any, Any],
         model: mujoco.MjModel,
-        lesson_names: dict[str, str],
-        on_pick_lesson: Callable[[str], None],
         executor: Executor,
         progress_queues: ProgressQueues | None = None,
         frame_rate_hz: float = FRAME_RATE_HZ,
-        panel: viser.PanelHandle | None = None,
     ) -> None:
-        self.client, self.lesson, self.model = client, lesson, model
+        client = frame.client
+        self.frame, self.client, self.lesson, self.model = frame, client, lesson, model
         self.stats = SessionStats()
         self._lock = threading.Lock()
         self._params = lesson.default_params()
@@ -107,7 +101,7 @@ class LessonSession:
             progress_queues or ProgressQueues(cross_process=False),
             self._stop,
         )
-        self.tab = build_tab(context, lesson_names, on_pick_lesson, self._set_param, self.command)
+        self.tab = build_tab(context, frame, self._set_param, self.command)
         self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
         self.report_worker = ReportWorker(lesson, executor, self._show_report, self._show_error)
@@ -145,7 +139,7 @@ class LessonSession:
     def _show_report(self, report: RenderedReport) -> None:
         if self._stop.is_set():
             return
-        self.tab.report.show(self.client, report)
+        self.tab.report.show(report)
         latency = time.perf_counter() - report.requested_at_s
         self.stats.reports += 1
         self.stats.last_report_latency_s = latency
@@ -271,27 +265,21 @@ class LessonSession:
 
     # -- lifecycle ----------------------------------------------------------------------------
 
-    def release_gui(self) -> tuple[viser.PanelHandle, Callable[[], None]]:
-        """After :meth:`close`: clear this lesson's scene, and hand over the right-hand panel
-        for the next lesson with a function that removes this lesson's widgets — to be called
-        once the next lesson has added its own (so the panel is never empty)."""
+    def release(self) -> None:
+        """After :meth:`close`: clear this lesson's scene and remove its own widgets (the frame's
+        stay for the next lesson).
+
+        The pause comes first. The page applies a batch's updates after its removals, so an
+        update still on its way when its widget's removal arrives is an error in the console.
+        The widgets updated many times a second are the frame's and are never removed; the
+        lesson's own are updated rarely (a challenge's result, a sweep's progress) and
+        :meth:`close` has stopped what updates them: one pause lets the page apply what was
+        sent before.
+        """
         self.client.scene.reset()
-        widgets = self.tab.widgets(self.client.gui)
-        client = self.client
-
-        def remove() -> None:
-            # The last updates of the stopped threads go first, and are given time to be
-            # applied: the page applies what arrived since its last animation frame together,
-            # removals before updates, so an update that lands with its widget's removal shows
-            # as a console error (software-rendered Chromium draws ~8 frames/s).
-            client.flush()
-            time.sleep(RELEASE_PAUSE_S)
-            for widget in widgets:
-                widget.remove()
-            panel.set_width(REPORT_PANEL_WIDTH_PX)  # a change of its tabs resets its width
-
-        panel = self.tab.panel
-        return panel, remove
+        self.client.flush()
+        time.sleep(RELEASE_PAUSE_S)
+        self.tab.remove()
 
     def close(self, report_timeout_s: float = 10.0) -> None:
         """Stop the simulation thread and the report worker (the tab is gone or switching).
@@ -301,8 +289,7 @@ class LessonSession:
                 need not wait: a late report is dropped, the tab's widgets untouched).
         """
         self._stop.set()
-        for controls in (*self.tab.controls.controls.values(), self.tab.push.controls):
-            controls.close()
+        self.tab.close()
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
         self.report_worker.close(report_timeout_s)

@@ -14,9 +14,10 @@ value was kept within its range, for a few seconds.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import viser
@@ -153,3 +154,26 @@ class ParamControls:
             for timer in self._timers.values():
                 timer.cancel()
             self._timers.clear()
+
+
+class UpdateGate:
+    """Lets a widget's updates through until it is closed, and never one after.
+
+    For widgets that outlive what updates them (a lesson's status line, scope and report, kept
+    for the next lesson): :meth:`close` waits for an update in progress, so once it returns the
+    old lesson can send nothing more to them.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._open = True
+
+    @contextlib.contextmanager
+    def update(self) -> Iterator[bool]:
+        """``with gate.update() as is_open:`` update the widget only if ``is_open``."""
+        with self._lock:
+            yield self._open
+
+    def close(self) -> None:
+        with self._lock:
+            self._open = False

@@ -1,5 +1,7 @@
-"""The left panel: the lesson's title and picker, its status line, the Run buttons with the
-push's settings, the parameter folders, the challenges and the downloads' folder."""
+"""A lesson's part of the left panel, under the tab's heading, picker and status line (see
+:mod:`lab.server.frame`): what to try first, the Run buttons with the push's settings, the
+parameter folders, the challenges and the downloads' folder; and what it writes in the status
+line."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import viser
 from lab.lesson import Lesson, first_steps
 from lab.parameters import param_specs, params_as_dict
 from lab.server.panels.report_view import challenges_markdown
-from lab.server.widgets import ParamChange, ParamControls
+from lab.server.widgets import ParamChange, ParamControls, UpdateGate
 
 #: The Run buttons.
 RESET, NEW_STEP, PUSH = "Reset", "New step", "Push"
@@ -24,15 +26,14 @@ NOTICE_S = 12.0
 
 
 class ControlsPanel:
-    """The widgets of the left panel (the push's own widgets are added by the caller inside the
-    actions folder, see :attr:`actions_folder`).
+    """The widgets of a lesson in the left panel (the push's own widgets are added by the caller
+    inside the actions folder, see :attr:`actions_folder`).
 
     Args:
         gui: The tab's GUI API.
         lesson: The lesson.
         params: Its initial parameters.
-        lesson_names: name → title of every lesson, for the picker.
-        on_pick_lesson: Called with a lesson name when the user picks another lesson.
+        status: The tab's status line (kept across lessons).
         on_change: Called with (name, safe value) after a valid parameter change.
         on_action: Called with a Run button's name.
     """
@@ -42,29 +43,20 @@ class ControlsPanel:
         gui: viser.GuiApi,
         lesson: Lesson[Any, Any],
         params: Any,
-        lesson_names: dict[str, str],
-        on_pick_lesson: Callable[[str], None],
+        status: Any,
         on_change: ParamChange,
         on_action: Callable[[str], None],
     ) -> None:
-        gui.add_markdown(f"## {lesson.title}\n{lesson.summary}")
-        titles = {title: name for name, title in lesson_names.items()}
-        picker = gui.add_dropdown(
-            "Lesson", options=tuple(titles), initial_value=lesson_names[lesson.name]
-        )
-
-        @picker.on_update
-        def _(event: Any) -> None:
-            name = titles.get(event.target.value) if isinstance(event.target.value, str) else None
-            if name is not None and name != lesson.name:
-                on_pick_lesson(name)
-
-        self.status = gui.add_markdown("Starting…")
+        self.status = status
+        self._status_gate = UpdateGate()
+        self._notice: tuple[float, str] = (0.0, "")
+        self._widgets: list[Any] = []
         steps = first_steps(lesson.narrative, count=1)
         if steps:
-            gui.add_markdown(f"**What to try first:** {steps[0]} *(more in the Lesson tab)*")
-        self._notice: tuple[float, str] = (0.0, "")
-        self.actions_folder = gui.add_folder("Actions")
+            self._widgets.append(
+                gui.add_markdown(f"**What to try first:** {steps[0]} *(more in the Lesson tab)*")
+            )
+        self.actions_folder = self._folder(gui, "Actions")
         with self.actions_folder:
             actions = (RESET, NEW_STEP, PUSH) if lesson.new_step else (RESET, PUSH)
             buttons = gui.add_button_group("Run", options=actions)
@@ -79,12 +71,17 @@ class ControlsPanel:
         groups = tuple(dict.fromkeys(spec.group for spec in specs))
         for group in groups:
             opened = group in OPEN_GROUPS or group in groups[:2]
-            with gui.add_folder(group, expand_by_default=opened):
+            with self._folder(gui, group, expand_by_default=opened):
                 group_specs = tuple(spec for spec in specs if spec.group == group)
                 self.controls[group] = ParamControls(gui, group_specs, values, on_change)
-        with gui.add_folder("Challenges"):
+        with self._folder(gui, "Challenges"):
             self.challenges = gui.add_markdown(challenges_markdown(None))
-        self.downloads_folder = gui.add_folder("Downloads")
+        self.downloads_folder = self._folder(gui, "Downloads")
+
+    def _folder(self, gui: viser.GuiApi, label: str, expand_by_default: bool = True) -> Any:
+        folder = gui.add_folder(label, expand_by_default=expand_by_default)
+        self._widgets.append(folder)
+        return folder
 
     def receive(self, name: str, raw: object) -> Any | None:
         """A value for parameter ``name`` as if from its widget (validated the same way)."""
@@ -104,4 +101,18 @@ class ControlsPanel:
         if math.isfinite(real_time_factor):
             live += f", {real_time_factor:.2f}× real time"
         until, notice = self._notice
-        self.status.content = f"{live}\n\n{notice}" if time.perf_counter() < until else live
+        with self._status_gate.update() as is_open:
+            if is_open:
+                self.status.content = f"{live}\n\n{notice}" if time.perf_counter() < until else live
+
+    def close(self) -> None:
+        """The lesson is going: its pending write-backs are dropped and the status line (which
+        stays for the next lesson) is no longer written."""
+        self._status_gate.close()
+        for controls in self.controls.values():
+            controls.close()
+
+    def remove(self) -> None:
+        """Remove this lesson's widgets from the left panel (after :meth:`close`)."""
+        for widget in self._widgets:
+            widget.remove()

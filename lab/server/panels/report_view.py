@@ -13,6 +13,7 @@ import viser
 
 from lab.lesson import LessonRun
 from lab.server.report import RenderedReport
+from lab.server.widgets import UpdateGate
 
 #: The report image's label (benchmarks and tests find the image by it).
 REPORT_IMAGE_LABEL = "report: a headless run of the current settings (⤢ below it: full size)"
@@ -23,21 +24,24 @@ BLANK_IMAGE = np.full((500, 800, 3), 255, dtype=np.uint8)
 
 
 class ReportView:
-    """The report image (right panel) and the challenges' text (left panel).
+    """A lesson's report: the tab's report image (kept across lessons, see
+    :mod:`lab.server.frame`) and the lesson's challenges' text (left panel).
 
     Args:
-        image_gui: Where the image goes (the report tab).
+        client: The tab.
+        image: The report image; it is blanked for this lesson.
         challenges: The challenges' markdown handle (made by the controls panel).
     """
 
-    def __init__(self, image_gui: viser.GuiApi, challenges: Any) -> None:
-        self.image = image_gui.add_image(
-            BLANK_IMAGE, label=REPORT_IMAGE_LABEL, format="jpeg", jpeg_quality=88
-        )
+    def __init__(self, client: viser.ClientHandle, image: Any, challenges: Any) -> None:
+        self._client = client
+        self.image = image
         self.challenges = challenges
         self._lock = threading.Lock()
+        self._gate = UpdateGate()
         self._last: RenderedReport | None = None
         self._latest_request_s = -math.inf
+        image.image = BLANK_IMAGE
 
     @property
     def last(self) -> RenderedReport | None:
@@ -47,26 +51,38 @@ class ReportView:
 
     def requested(self) -> None:
         """New settings are about to be submitted: say so until their report lands."""
-        with self._lock:
-            self._latest_request_s = time.perf_counter()
-        self.image.label = COMPUTING_LABEL
+        with self._gate.update() as is_open:
+            if not is_open:
+                return
+            with self._lock:
+                self._latest_request_s = time.perf_counter()
+            self.image.label = COMPUTING_LABEL
 
-    def show(self, client: viser.ClientHandle, report: RenderedReport) -> None:
+    def show(self, report: RenderedReport) -> None:
         """Show a finished report; the busy sign goes when it is the newest one asked for."""
-        with self._lock:
-            latest = report.requested_at_s >= self._latest_request_s
-        with client.atomic():
-            self.image.image = report.image
-            self.challenges.content = challenges_markdown(report.run)
-            if latest:
-                self.image.label = REPORT_IMAGE_LABEL
-        client.flush()  # do not wait for viser's next 1/60 s send window
-        with self._lock:
-            self._last = report
+        with self._gate.update() as is_open:
+            if not is_open:
+                return
+            with self._lock:
+                latest = report.requested_at_s >= self._latest_request_s
+            with self._client.atomic():
+                self.image.image = report.image
+                self.challenges.content = challenges_markdown(report.run)
+                if latest:
+                    self.image.label = REPORT_IMAGE_LABEL
+            self._client.flush()  # do not wait for viser's next 1/60 s send window
+            with self._lock:
+                self._last = report
 
     def failed(self) -> None:
         """The newest request failed: the image shows the last good run."""
-        self.image.label = REPORT_IMAGE_LABEL
+        with self._gate.update() as is_open:
+            if is_open:
+                self.image.label = REPORT_IMAGE_LABEL
+
+    def close(self) -> None:
+        """The lesson is going: nothing more is shown (the image stays for the next one)."""
+        self._gate.close()
 
 
 def challenges_markdown(run: LessonRun[Any, Any] | None) -> str:

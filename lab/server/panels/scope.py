@@ -19,6 +19,7 @@ import numpy as np
 import viser
 
 from lab.lesson import LiveScope
+from lab.server.widgets import UpdateGate
 from lab.sim.simulation import Simulation
 
 #: History shown [s], and the sampling period [s].
@@ -55,28 +56,29 @@ def axis_range(
 
 
 class ScopePanel:
-    """One tab's live scope.
+    """A lesson's live scope, drawn on the tab's scope chart (kept across lessons, see
+    :mod:`lab.server.frame`).
 
     Args:
-        gui: The tab's GUI API.
+        client: The tab.
+        chart: The tab's uPlot chart; it is set up for this lesson's series and axes.
         scope: What to plot (the lesson's declaration).
     """
 
-    def __init__(self, gui: viser.GuiApi, scope: LiveScope) -> None:
+    def __init__(self, client: viser.ClientHandle, chart: Any, scope: LiveScope) -> None:
         self._scope = scope
         self._lock = threading.Lock()
+        self._gate = UpdateGate()
         self._samples: deque[tuple[float, ...]] = deque(maxlen=int(SCOPE_WINDOW_S / SCOPE_SAMPLE_S))
         self._next_sample_t = 0.0
         self._last_refresh_s = -math.inf
         self._ranges: dict[str, tuple[float, float]] = {}
-        self.handle = gui.add_uplot(
-            data=tuple(np.zeros(2) for _ in range(len(scope.series) + 1)),
-            series=self._series(),  # type: ignore[arg-type]
-            scales=self._scales(),  # type: ignore[arg-type]
-            axes=self._axes(),  # type: ignore[arg-type]
-            title="Live scope",
-            aspect=2.2,
-        )
+        self.handle = chart
+        with client.atomic():  # series and data of one length, in one message to the page
+            chart.series = self._series()
+            chart.axes = self._axes()
+            chart.scales = self._scales()
+            chart.data = tuple(np.zeros(2) for _ in range(len(scope.series) + 1))
 
     def _series(self) -> tuple[dict[str, Any], ...]:
         series: list[dict[str, Any]] = [{"label": "t − now [s]"}]
@@ -160,11 +162,18 @@ class ScopePanel:
             return True
         columns = np.asarray(samples, dtype=float).T
         columns[0] -= columns[0, -1]
-        if self._update_ranges(columns):
-            self.handle.scales = self._scales()
-        # One compact array per series on the wire (rows of the transpose are strided views).
-        self.handle.data = tuple(np.ascontiguousarray(column) for column in columns)
+        with self._gate.update() as is_open:
+            if not is_open:
+                return False
+            if self._update_ranges(columns):
+                self.handle.scales = self._scales()
+            # One compact array per series on the wire (rows of the transpose are strided views).
+            self.handle.data = tuple(np.ascontiguousarray(column) for column in columns)
         return True
+
+    def close(self) -> None:
+        """The lesson is going: nothing more is drawn (the chart stays for the next one)."""
+        self._gate.close()
 
     def _update_ranges(self, columns: np.ndarray) -> bool:
         changed = False
