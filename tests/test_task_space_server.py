@@ -182,7 +182,7 @@ def test_the_force_arrows_are_drawn_with_their_size_in_newtons(tab) -> None:
     message = client.wait_for(
         lambda m: (
             m.get("type") == "LabelMessage"
-            and str(m.get("name", "")).startswith("/forces/measured")
+            and m.get("name") == "/forces/readout"
             and " N" in str((m.get("props") or {}).get("text", ""))
         ),
     )

@@ -21,7 +21,7 @@ import numpy as np
 import viser
 
 from lab.errors import LabError
-from lab.lesson import Lesson
+from lab.lesson import ForceArrow, Lesson
 from lab.pushes import SitePush
 from lab.sim.disturbances import SiteForce
 from lab.sim.simulation import Simulation
@@ -35,6 +35,8 @@ HAND_FORCE_LIMIT_N = 80.0
 #: Arrow length per newton [m/N], and the longest arrow drawn [m].
 ARROW_M_PER_N = 0.01
 ARROW_MAX_LENGTH_M = 0.6
+#: Where the force arrows and their readout are drawn in the scene.
+FORCES_NODE = "/forces"
 #: The resting hand follows the tip only after this long without an event from the browser [s]:
 #: the server must not move the gizmo under a drag whose first messages are still queued.
 HAND_FOLLOW_DELAY_S = 0.5
@@ -83,6 +85,7 @@ class TaskSpaceControls:
         self._target_event_s = -math.inf
         self._target_placed_m: np.ndarray | None = None
         self._arrows_shown: set[str] = set()
+        self._readout: viser.LabelHandle | None = None
         self._hand_push: SitePush | None = (
             lesson.push if isinstance(lesson.push, SitePush) else None
         )
@@ -219,31 +222,20 @@ class TaskSpaceControls:
         return self._hand_force_n.copy()
 
     def draw(self, simulation: Simulation, view: Any) -> None:
-        """The lesson's force arrows and labels; the hand gizmo follows the tip when let go."""
-        client = self._client
+        """The lesson's force arrows and their readout; the hand gizmo follows the tip when let
+        go."""
         arrows = self._lesson.force_arrows(simulation) if self._lesson.force_arrows else ()
-        drawn: set[str] = set()
-        for index, arrow in enumerate(arrows):
-            name = f"/forces/{arrow.name}"
-            vector = arrow_vector_m(arrow.force_n)
-            size_n = float(np.linalg.norm(arrow.force_n))
-            if size_n < 0.05:
+        drawn: dict[str, ForceArrow] = {}
+        for arrow in arrows:
+            name = f"{FORCES_NODE}/{arrow.name}"
+            if float(np.linalg.norm(arrow.force_n)) < 0.05:
                 continue
-            origin = np.asarray(arrow.origin_m, dtype=float)
-            view.show_arrow(name, origin, vector, arrow.color)
-            # Alternate above / below the arrow's head, so that two arrows' labels never overlap.
-            client.scene.add_label(
-                f"{name}_label",
-                f"{arrow.name} {size_n:.1f} N",
-                position=tuple(origin + vector),
-                anchor="bottom-left" if index % 2 == 0 else "top-left",
-                font_screen_scale=0.85,
-            )
-            drawn.add(name)
-        for name in self._arrows_shown - drawn:
-            client.scene.remove_by_name(name)
-            client.scene.remove_by_name(f"{name}_label")
-        self._arrows_shown = drawn
+            view.show_arrow(name, arrow.origin_m, arrow_vector_m(arrow.force_n), arrow.color)
+            drawn[name] = arrow
+        for name in self._arrows_shown - drawn.keys():
+            self._client.scene.remove_by_name(name)
+        self._arrows_shown = set(drawn)
+        self._show_readout(tuple(drawn.values()))
         self._place_target_gizmo(simulation)
         if self.hand_gizmo is not None and self._site is not None:
             with self._lock:
@@ -255,6 +247,31 @@ class TaskSpaceControls:
                     self._hand_placed_m = simulation.data.site_xpos[self._site].copy()
             if idle:
                 self.hand_gizmo.position = tuple(self._hand_placed_m)  # type: ignore[arg-type]
+
+    def _show_readout(self, arrows: tuple[ForceArrow, ...]) -> None:
+        """One label for every force shown, one line each, above and right of the first arrow's
+        origin (the tip): labels at the arrow heads sat on each other and on the hand's label
+        whenever the forces agreed, which is what a good controller does."""
+        if not arrows:
+            if self._readout is not None:
+                self._readout.visible = False
+            return
+        text = "\n".join(
+            f"{arrow.name} {float(np.linalg.norm(arrow.force_n)):.1f} N" for arrow in arrows
+        )
+        position = np.asarray(arrows[0].origin_m, dtype=float)
+        if self._readout is None:
+            self._readout = self._client.scene.add_label(
+                f"{FORCES_NODE}/readout",
+                text,
+                position=position,
+                anchor="bottom-left",
+                font_screen_scale=0.85,
+            )
+            return
+        self._readout.text = text
+        self._readout.position = position
+        self._readout.visible = True
 
     def _place_target_gizmo(self, simulation: Simulation) -> None:
         """Keep the x_d gizmo on the lesson's current target (a slider or the scenario may move
