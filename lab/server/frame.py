@@ -45,6 +45,8 @@ CONTROL_PANEL_FOOTPRINT_PX = CONTROL_PANEL_WIDTH_PX + 4
 REPORT_PANEL_SHARE = 0.4
 REPORT_PANEL_WIDTH_PX = 560
 REPORT_PANEL_MAX_WIDTH_PX = 840
+#: The scope chart's padding (top, right, bottom, left) [px]: room above the top axis label.
+SCOPE_PADDING_PX = (12, 24, 0, 0)
 #: How long the report panel waits for the canvas size before it shows at its narrowest [s]
 #: (a page that never reports one, or a very slow one).
 PANEL_SIZE_WAIT_S = 6.0
@@ -133,6 +135,7 @@ class TabFrame:
                 series=({"label": "t"}, {"label": "—"}),
                 title="Live scope",
                 aspect=2.2,
+                padding=SCOPE_PADDING_PX,
             )
         self._sizer = _PanelSizer(client, self.panel, full_canvas)
 
