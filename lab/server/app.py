@@ -37,6 +37,7 @@ import viser
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lab.server import guards
+from lab.server.frame import TabFrame
 from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
 from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
@@ -131,6 +132,8 @@ class _Tab:
     """
 
     lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
+    #: What the tab keeps across its lessons (made when it connects).
+    frame: TabFrame | None = None
     session: LessonSession | None = None
     connected: bool = False
     departed: bool = False
@@ -253,6 +256,8 @@ class LabServer:
             if tab.departed or self._stopping:
                 self._forget(client.client_id)
                 return
+            titles = {name: entry.title for name, entry in self.lessons.items()}
+            tab.frame = TabFrame(client, titles, self.default_lesson, lambda: self._switch(client))
             self._open(tab, client, self.default_lesson)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
@@ -262,70 +267,59 @@ class LabServer:
             session, tab.session = tab.session, None
             if tab.connected:
                 self._forget(client.client_id)
+        if tab.frame is not None:
+            tab.frame.close()
         if session is not None:
             session.close()
 
-    def _open(
-        self,
-        tab: _Tab,
-        client: viser.ClientHandle,
-        lesson_name: str,
-        panel: viser.PanelHandle | None = None,
-    ) -> None:
-        """Build the tab's session (``tab.lock`` held); close it at once if the tab left or the
-        server began stopping meanwhile. ``panel``: the right-hand panel the previous lesson
-        left (see :meth:`LessonSession.release_gui`)."""
-        session = self._build(client, lesson_name, panel)
+    def _open(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
+        """Build the tab's session in its frame (``tab.lock`` held); close it at once if the tab
+        left or the server began stopping meanwhile."""
+        assert tab.frame is not None
+        session = self._build(tab.frame, lesson_name)
         if session is not None and (tab.departed or self._stopping):
             session.close()
             session = None
         tab.session = session
 
-    def _build(
-        self, client: viser.ClientHandle, lesson_name: str, panel: viser.PanelHandle | None
-    ) -> LessonSession | None:
-        titles = {name: entry.title for name, entry in self.lessons.items()}
+    def _build(self, frame: TabFrame, lesson_name: str) -> LessonSession | None:
+        client = frame.client
         try:
             return LessonSession(
-                client,
+                frame,
                 self.lessons[lesson_name],
                 self._model(lesson_name),
-                titles,
-                on_pick_lesson=lambda name: self._switch(client, name),
                 executor=self.executor,
                 progress_queues=self.progress_queues,
                 frame_rate_hz=self.frame_rate_hz,
-                panel=panel,
             )
         except Exception:  # a bug: log it, tell the tab, keep serving the others
             LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)
             _notify(client, "Could not open the lesson", "See the server log; reload the page.")
             return None
 
-    def _switch(self, client: viser.ClientHandle, lesson_name: str) -> None:
-        if lesson_name not in self.lessons:
-            return
+    def _switch(self, client: viser.ClientHandle) -> None:
+        """Open the lesson the tab's picker shows (viser's thread pool). One switch at a time
+        per tab; picks made meanwhile are served by the switch that runs after, which opens
+        the newest."""
         with self._lock:  # a pick queued just before the tab left finds no tab: nothing to do
             tab = self._tabs.get(client.client_id)
-        if tab is None:
+        if tab is None or tab.frame is None:
             return
         with tab.lock:
-            if tab.departed or self._stopping:
+            lesson_name = tab.frame.picked_lesson()
+            current = None if tab.session is None else tab.session.lesson.name
+            if tab.departed or self._stopping or lesson_name in (None, current):
                 return
             self._replace(tab, client, lesson_name)
 
     def _replace(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
         """Close the tab's session and open ``lesson_name`` in its place (``tab.lock`` held)."""
         old, tab.session = tab.session, None
-        if old is None:
-            client.gui.reset()
-            client.scene.reset()
-            self._open(tab, client, lesson_name)
-            return
-        old.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
-        panel, remove_old_widgets = old.release_gui()
-        self._open(tab, client, lesson_name, panel)
-        remove_old_widgets()
+        if old is not None:
+            old.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
+            old.release()  # its own widgets go; the frame stays for the next lesson
+        self._open(tab, client, lesson_name)
 
     # -- supervision -------------------------------------------------------------------------------
 
@@ -402,6 +396,9 @@ class LabServer:
             self.executor.shutdown(wait=True, cancel_futures=True, timeout_s=STOP_RENDER_TIMEOUT_S)
         else:
             self.executor.shutdown(wait=True, cancel_futures=True)
+        for tab in tabs:
+            if tab.frame is not None:
+                tab.frame.close()
         sessions = [session for session in map(_take_session, tabs) if session is not None]
         closers = [threading.Thread(target=session.close, daemon=True) for session in sessions]
         for closer in closers:
