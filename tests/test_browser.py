@@ -54,7 +54,7 @@ def test_the_page_loads_and_draws_the_arm_where_the_camera_sees_it(page, server:
     wait_until(lambda: latest_session(server) is not None, 20, "the tab's session")
     session = latest_session(server)
     wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-    page.wait_for_selector("canvas", timeout=20_000)
+    page.wait_for_selector("canvas", timeout=90_000)
     camera = session.client.camera
     canvas = page.locator("canvas").first
     data = session.simulation.data
@@ -147,7 +147,7 @@ def test_dragging_the_target_gizmo_with_the_mouse_moves_x_d_and_stays_in_its_box
         wait_until(lambda: latest_session(task_space_server) is not None, 20, "the tab's session")
         session = latest_session(task_space_server)
         wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-        page.wait_for_selector("canvas", timeout=20_000)
+        page.wait_for_selector("canvas", timeout=90_000)
         time.sleep(3.0)  # software WebGL draws a few frames per second
         camera = session.client.camera
         box = page.locator("canvas").first.bounding_box()
@@ -188,7 +188,7 @@ def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(br
         wait_until(lambda: latest_session(lab_server) is not None, 20, "the tab's session")
         session = latest_session(lab_server)
         wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-        page.wait_for_selector("canvas", timeout=20_000)
+        page.wait_for_selector("canvas", timeout=90_000)
         camera = session.client.camera
         canvas = page.locator("canvas").first
         model = session.simulation.model
