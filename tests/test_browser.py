@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import math
 import time
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -17,11 +18,22 @@ from lab.server.app import LabServer
 pytestmark = pytest.mark.browser
 
 VIEWPORT = {"width": 1400, "height": 850}
+#: Software WebGL compiles the scene's shaders on the page's thread: on a busy machine a page can
+#: stop answering for 20 s and more while it does (measured: 15–25 s for the impedance lesson).
+PAGE_TIMEOUT_MS = 90_000
+#: How long a test looks again for the arm or the wall to be drawn [s].
+DRAW_DEADLINE_S = 60.0
+
+
+def new_context(browser: Any) -> Any:
+    context = browser.new_context(viewport=VIEWPORT)
+    context.set_default_timeout(PAGE_TIMEOUT_MS)
+    return context
 
 
 @pytest.fixture
 def page(browser, server: LabServer):
-    context = browser.new_context(viewport=VIEWPORT)
+    context = new_context(browser)
     tab = context.new_page()
     tab.goto(server.url)
     yield tab
@@ -54,15 +66,15 @@ def test_the_page_loads_and_draws_the_arm_where_the_camera_sees_it(page, server:
     wait_until(lambda: latest_session(server) is not None, 20, "the tab's session")
     session = latest_session(server)
     wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-    page.wait_for_selector("canvas", timeout=20_000)
+    page.wait_for_selector("canvas")
     camera = session.client.camera
     canvas = page.locator("canvas").first
     data = session.simulation.data
     model = session.model
     pedestal = data.geom_xpos[model.geom("pedestal").id]
     # Software WebGL draws a few frames per second, slower on a busy machine: look again until
-    # the arm has been drawn (or give up after 30 s and let the assertions say what is seen).
-    deadline = time.perf_counter() + 30.0
+    # the arm has been drawn (or give up and let the assertions say what is seen).
+    deadline = time.perf_counter() + DRAW_DEADLINE_S
     while True:
         time.sleep(1.0)
         shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB"), dtype=float)
@@ -140,14 +152,14 @@ def task_space_server():
 def test_dragging_the_target_gizmo_with_the_mouse_moves_x_d_and_stays_in_its_box(
     browser, task_space_server: LabServer
 ) -> None:
-    context = browser.new_context(viewport=VIEWPORT)
+    context = new_context(browser)
     page = context.new_page()
     try:
         page.goto(task_space_server.url)
         wait_until(lambda: latest_session(task_space_server) is not None, 20, "the tab's session")
         session = latest_session(task_space_server)
         wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-        page.wait_for_selector("canvas", timeout=20_000)
+        page.wait_for_selector("canvas")
         time.sleep(3.0)  # software WebGL draws a few frames per second
         camera = session.client.camera
         box = page.locator("canvas").first.bounding_box()
@@ -181,14 +193,14 @@ def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(br
     lab_server = LabServer(
         {"impedance_admittance": LESSONS["impedance_admittance"]}, "impedance_admittance", port=0
     )
-    context = browser.new_context(viewport=VIEWPORT)
+    context = new_context(browser)
     page = context.new_page()
     try:
         page.goto(lab_server.url)
         wait_until(lambda: latest_session(lab_server) is not None, 20, "the tab's session")
         session = latest_session(lab_server)
         wait_until(lambda: session.stats.frames > 10, 20, "live frames")
-        page.wait_for_selector("canvas", timeout=20_000)
+        page.wait_for_selector("canvas")
         camera = session.client.camera
         canvas = page.locator("canvas").first
         model = session.simulation.model
@@ -207,7 +219,7 @@ def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(br
             )
             return shot[row - 3 : row + 4, col - 3 : col + 4].reshape(-1, 3).mean(axis=0)
 
-        deadline = time.perf_counter() + 30.0
+        deadline = time.perf_counter() + DRAW_DEADLINE_S
         while True:
             time.sleep(1.0)
             shot = np.asarray(
