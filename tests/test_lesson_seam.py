@@ -170,8 +170,13 @@ def test_the_target_gizmo_moves_in_3d_and_the_hand_follows_it(tab) -> None:
 
 def test_the_scope_plots_the_declared_signal(tab) -> None:
     client, session = tab
-    message = client.wait_for(lambda m: "series" in (m.get("props") or {}))
-    assert [s["label"] for s in message["props"]["series"]][1:] == ["|e| [rad]"]
+
+    def series_labels(message: dict) -> list[str]:
+        fields = message.get("props") or message.get("updates") or {}
+        return [s.get("label") for s in fields.get("series") or ()][1:]
+
+    # The tab's scope chart is made with the frame, then dressed with the lesson's series.
+    client.wait_for(lambda m: series_labels(m) == ["|e| [rad]"], timeout_s=30)
     wait_until(lambda: len(session.tab.scope.samples) > 10, what="scope samples")
     values = [sample[1] for sample in session.tab.scope.samples]
     assert all(np.isfinite(values)) and max(values) >= 0.0

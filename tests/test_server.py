@@ -587,7 +587,7 @@ def test_a_lesson_pick_that_arrives_after_its_tab_left_builds_nothing() -> None:
         # What the picker's callback does when viser runs it late, after the disconnect.
         lab_server._switch(client)
         assert not lab_server.sessions, "a session for a tab that is gone"
-        assert not _threads_named("sim-")
+        wait_until(lambda: not _threads_named("sim-"), 20, "no simulation thread left")
     finally:
         lab_server.stop()
 
