@@ -5,6 +5,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+#: How long a browser test waits on anything the page must do first [s]. Software WebGL compiles
+#: a scene's shaders on the page's thread: on a busy machine a page can stop answering for 20 s
+#: and more (measured: 15-25 s for the impedance lesson), and keys typed meanwhile land after it.
+PAGE_WAIT_S = 90.0
+
 
 def wait_until(
     condition: Callable[[], bool], timeout_s: float = 10.0, what: str = "condition"

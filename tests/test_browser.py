@@ -10,7 +10,7 @@ from typing import Any
 import mujoco
 import numpy as np
 import pytest
-from helpers import wait_until
+from helpers import PAGE_WAIT_S, wait_until
 from PIL import Image
 
 from lab.server.app import LabServer
@@ -63,9 +63,9 @@ def report_src(page) -> str | None:
 
 
 def test_the_page_loads_and_draws_the_arm_where_the_camera_sees_it(page, server: LabServer) -> None:
-    wait_until(lambda: latest_session(server) is not None, 20, "the tab's session")
+    wait_until(lambda: latest_session(server) is not None, PAGE_WAIT_S, "the tab's session")
     session = latest_session(server)
-    wait_until(lambda: session.stats.frames > 10, 20, "live frames")
+    wait_until(lambda: session.stats.frames > 10, PAGE_WAIT_S, "live frames")
     page.wait_for_selector("canvas")
     camera = session.client.camera
     canvas = page.locator("canvas").first
@@ -104,7 +104,7 @@ def test_the_page_loads_and_draws_the_arm_where_the_camera_sees_it(page, server:
 
 
 def test_moving_the_kp_slider_redraws_the_report_plot(page, server: LabServer) -> None:
-    wait_until(lambda: latest_session(server) is not None, 20, "the tab's session")
+    wait_until(lambda: latest_session(server) is not None, PAGE_WAIT_S, "the tab's session")
     session = latest_session(server)
     wait_until(
         lambda: report_src(page) is not None and session.stats.reports >= 1,
@@ -122,7 +122,9 @@ def test_moving_the_kp_slider_redraws_the_report_plot(page, server: LabServer) -
     for _ in range(20):
         thumb.press("ArrowRight")
     wait_until(
-        lambda: session.params.kp == pytest.approx(30.0), 20, "Kp to reach 30 (20 steps of 0.5)"
+        lambda: session.params.kp == pytest.approx(30.0),
+        PAGE_WAIT_S,
+        "Kp to reach 30 (20 steps of 0.5)",
     )
 
     def final_report_shown() -> bool:
@@ -134,7 +136,7 @@ def test_moving_the_kp_slider_redraws_the_report_plot(page, server: LabServer) -
         )
 
     # Latest value wins: whatever was skipped during the key presses, the final plot is Kp = 30.
-    wait_until(final_report_shown, 20, "the report of Kp = 30 in the page")
+    wait_until(final_report_shown, PAGE_WAIT_S, "the report of Kp = 30 in the page")
     assert session.stats.reports > reports
 
 
@@ -156,9 +158,11 @@ def test_dragging_the_target_gizmo_with_the_mouse_moves_x_d_and_stays_in_its_box
     page = context.new_page()
     try:
         page.goto(task_space_server.url)
-        wait_until(lambda: latest_session(task_space_server) is not None, 20, "the tab's session")
+        wait_until(
+            lambda: latest_session(task_space_server) is not None, PAGE_WAIT_S, "the tab's session"
+        )
         session = latest_session(task_space_server)
-        wait_until(lambda: session.stats.frames > 10, 20, "live frames")
+        wait_until(lambda: session.stats.frames > 10, PAGE_WAIT_S, "live frames")
         page.wait_for_selector("canvas")
         time.sleep(3.0)  # software WebGL draws a few frames per second
         camera = session.client.camera
@@ -197,9 +201,9 @@ def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(br
     page = context.new_page()
     try:
         page.goto(lab_server.url)
-        wait_until(lambda: latest_session(lab_server) is not None, 20, "the tab's session")
+        wait_until(lambda: latest_session(lab_server) is not None, PAGE_WAIT_S, "the tab's session")
         session = latest_session(lab_server)
-        wait_until(lambda: session.stats.frames > 10, 20, "live frames")
+        wait_until(lambda: session.stats.frames > 10, PAGE_WAIT_S, "live frames")
         page.wait_for_selector("canvas")
         camera = session.client.camera
         canvas = page.locator("canvas").first

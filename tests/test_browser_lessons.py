@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from helpers import wait_until
+from helpers import PAGE_WAIT_S, wait_until
 
 from lab.server.app import LabServer
 from lab.server.frame import report_panel_width_px
@@ -109,7 +109,7 @@ def session_of(server: LabServer, lesson: str) -> Any:
 
 def wait_for_lesson(server: LabServer, page: Page, lesson: str) -> Any:
     page.page.get_by_text(LESSONS[lesson].title, exact=False).first.wait_for(timeout=60_000)
-    wait_until(lambda: session_of(server, lesson) is not None, 30, f"the {lesson} session")
+    wait_until(lambda: session_of(server, lesson) is not None, PAGE_WAIT_S, f"the {lesson} session")
     session = session_of(server, lesson)
     wait_until(lambda: session.stats.reports >= 1, 60, f"{lesson}'s first report")
     return session
@@ -125,7 +125,7 @@ def test_every_lesson_opens_with_its_sliders_its_report_and_a_true_scope_and_no_
             page.pick_lesson(LESSONS[previous].title, lesson.title)
         session = wait_for_lesson(server, page, name)
         sliders = page.page.locator("[role=slider]")
-        wait_until(lambda: sliders.count() > 0, 10, f"{name}'s sliders")  # noqa: B023
+        wait_until(lambda: sliders.count() > 0, PAGE_WAIT_S, f"{name}'s sliders")  # noqa: B023
         assert any(sliders.nth(k).is_visible() for k in range(sliders.count())), (
             f"{name}: a student should see a slider on arrival"
         )
@@ -134,7 +134,11 @@ def test_every_lesson_opens_with_its_sliders_its_report_and_a_true_scope_and_no_
         tabs = page.page.locator("[role=tab]")
         rows = {round(tabs.nth(k).bounding_box()["y"]) for k in range(tabs.count())}
         assert len(rows) == 1, f"{name}: the panel's tabs wrap onto {len(rows)} rows"
-        wait_until(lambda: len(session.tab.scope.samples) > 20, 20, f"{name}'s scope samples")  # noqa: B023
+        wait_until(
+            lambda: len(session.tab.scope.samples) > 20,  # noqa: B023
+            PAGE_WAIT_S,
+            f"{name}'s scope samples",
+        )
         charts = page.page.evaluate(SCOPE_STATE)
         assert len(charts) == 1, f"{name}: one live scope, not {len(charts)}"
         wait_until(
@@ -184,13 +188,13 @@ def test_a_typed_value_stays_as_typed_and_a_clamped_one_says_so(browser) -> None
         box = page.number_box("K_d x [N")
         box.select_text()
         box.press_sequentially("1500", delay=80)
-        wait_until(lambda: session.params.stiffness_x_n_m == 1500.0, 10, "K_d x = 1500")
+        wait_until(lambda: session.params.stiffness_x_n_m == 1500.0, PAGE_WAIT_S, "K_d x = 1500")
         time.sleep(2.5)  # past the pause after which a clamped value is written back
         assert box.input_value() == "1500", "what the student typed stays in the box"
         assert session.params.stiffness_x_n_m == 1500.0, "and is the value in use"
         box.select_text()
         box.press_sequentially("5000", delay=80)  # above the range: 3000 is used and shown
-        wait_until(lambda: box.input_value() == "3000", 10, "the clamped value in the box")
+        wait_until(lambda: box.input_value() == "3000", PAGE_WAIT_S, "the clamped value in the box")
         assert session.params.stiffness_x_n_m == 3000.0
         label = page.page.locator("label", has_text="K_d x [N").first.text_content()
         assert "kept within 50 … 3000 N/m" in label, f"the label says why: {label!r}"
@@ -210,8 +214,8 @@ def test_a_report_on_its_way_is_marked_until_it_lands_and_the_default_sweep_runs
     box = page.number_box("log10 Q_angle")
     box.select_text()
     box.press_sequentially("1.5", delay=80)
-    page.page.get_by_text(COMPUTING_LABEL[:20]).first.wait_for(timeout=20_000)
-    wait_until(lambda: session.params.log10_q_angle == 1.5, 10, "log10 Q_angle = 1.5")
+    page.page.get_by_text(COMPUTING_LABEL[:20]).first.wait_for(timeout=90_000)
+    wait_until(lambda: session.params.log10_q_angle == 1.5, PAGE_WAIT_S, "log10 Q_angle = 1.5")
     wait_until(lambda: session.stats.reports > reports, 60, "the new report")
     page.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=30_000)
     page.page.get_by_role("tab", name="Sweep").click(timeout=CLICK_TIMEOUT_MS)
