@@ -265,8 +265,12 @@ def bench_load(summary: Any, tabs: int = 20, seconds: float = 120.0) -> None:
     with lab_server() as server:
 
         def on_phase(name: str) -> None:
+            # A tab's page is drawn before its session is in place: wait for every session.
+            deadline = time.perf_counter() + 60.0
+            while len(server.sessions) < tabs and time.perf_counter() < deadline:
+                time.sleep(0.05)
             marks[name] = {
-                client_id: (session.simulation.time_s, time.perf_counter())
+                client_id: (session.stats.simulated_s, time.perf_counter())
                 for client_id, session in server.sessions.items()
             }
 
@@ -277,9 +281,7 @@ def bench_load(summary: Any, tabs: int = 20, seconds: float = 120.0) -> None:
         )
     live, done = marks.get("live", {}), marks.get("done", {})
     factors = [
-        (done[k][0] - live[k][0]) / (done[k][1] - live[k][1])
-        for k in live.keys() & done.keys()
-        if done[k][0] >= live[k][0]  # (a reset restarts a tab's clock: not counted)
+        (done[k][0] - live[k][0]) / (done[k][1] - live[k][1]) for k in live.keys() & done.keys()
     ]
     latencies = result["latencies_s"]
     dropped = result.get("spam_dropped_after_s")

@@ -23,12 +23,14 @@ class RealTimePacer:
     Attributes:
         dt_s: Control period [s] (one ``Simulation.step``).
         frame_period_s: Wall time between frames [s] (1/30 s: a 30 Hz scene).
-        max_lag_frames: How many frames of work one frame may do to catch up.
+        max_lag_frames: How many frames of work one frame may do to catch up. Six (0.2 s of
+            simulation at 30 Hz) lets a loop slowed to ~13 Hz by ten tabs on one GIL still keep
+            real time (benchmark 3: sim/wall 0.82 with three, 0.99 with six, in one run).
     """
 
     dt_s: float
     frame_period_s: float = 1.0 / 30.0
-    max_lag_frames: float = 3.0
+    max_lag_frames: float = 6.0
     _origin_wall_s: float | None = None
     _steps_done: int = 0
     dropped_s: float = 0.0

@@ -56,6 +56,8 @@ class SessionStats:
     last_report_latency_s: float = math.nan
     report_latencies_s: list[float] = dataclasses.field(default_factory=list)
     real_time_factor: float = math.nan
+    #: Simulated time run in this tab, summed over resets and lesson restarts [s].
+    simulated_s: float = 0.0
     failed_draws: int = 0
 
 
@@ -174,6 +176,7 @@ class LessonSession:
                 break
             self.tab.scope.sample(simulation)
         self._meter.frame(simulation.time_s - t0, frame_start)
+        self.stats.simulated_s += max(0.0, simulation.time_s - t0)
         self.stats.real_time_factor = self._meter.factor
         if divergence is not None:
             self._recover(simulation, params, divergence, pacer)
