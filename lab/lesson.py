@@ -379,18 +379,28 @@ class Lesson(Generic[P, M]):
         return hint if isinstance(hint, str) else hint(params)
 
 
-def first_steps(narrative: str, count: int = 2) -> tuple[str, ...]:
+def first_steps(narrative: str, count: int = 2, section: str = "") -> tuple[str, ...]:
     """The first ``count`` numbered steps of a narrative's "What to try" section (markdown).
 
     A step runs from its ``1.`` to the next numbered line, a heading or a blank line; its
-    continuation lines are joined. Empty if the narrative has no such section.
+    continuation lines are joined. Empty if the narrative has no such section. With
+    ``section``, the search starts at the first heading that contains it (a narrative shared by
+    two lessons has one part per lesson, e.g. "## The 2-link arm (`lqr_arm2`)").
     """
     lines = narrative.splitlines()
+    begin = next(
+        (
+            k
+            for k, line in enumerate(lines)
+            if section and line.lstrip().startswith("#") and section in line
+        ),
+        0,
+    )
     start = next(
         (
             k
             for k, line in enumerate(lines)
-            if line.strip().lstrip("#").strip().startswith("What to try")
+            if k >= begin and line.strip().lstrip("#").strip().startswith("What to try")
         ),
         None,
     )

@@ -68,6 +68,16 @@ def test_the_first_steps_are_the_numbered_items_of_what_to_try() -> None:
     assert first_steps("no such section") == ()
 
 
+def test_a_lesson_sharing_a_narrative_shows_the_first_step_of_its_own_part() -> None:
+    arm = LESSONS["lqr_arm2"]
+    assert arm.narrative == LESSONS["lqr"].narrative, "the two LQR lessons share one narrative"
+    joint_step = first_steps(arm.narrative, count=1, section="`lqr`")
+    arm_step = first_steps(arm.narrative, count=1, section="`lqr_arm2`")
+    assert arm_step != joint_step
+    part = arm.narrative[arm.narrative.index("(`lqr_arm2`)") :]
+    assert arm_step[0].split(":")[0] in part, f"{arm_step} is not from the arm's part"
+
+
 @pytest.mark.parametrize("name", list(LESSONS))
 def test_every_lesson_has_a_first_step_to_show_beside_its_controls(name: str) -> None:
     assert first_steps(LESSONS[name].narrative), f"{name}'s narrative has no 'What to try' steps"

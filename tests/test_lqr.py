@@ -272,6 +272,21 @@ def test_a_big_step_sags_by_the_error_where_the_linear_law_balances_gravity() ->
     )
 
 
+def test_the_holding_torques_in_the_narrative_are_mujocos_gravity_at_q0() -> None:
+    import re
+
+    model = LESSON_ARM.load_model()
+    data = mujoco.MjData(model)
+    params = ArmParams()
+    data.qpos[:] = [params.shoulder_q0_rad, params.elbow_q0_rad]
+    mujoco.mj_forward(model, data)  # at rest: qfrc_bias is the gravity torque to hold
+    stated = re.search(
+        r"shoulder needs ([\d.]+) N·m \(and the elbow ([\d.]+) N·m\)", LESSON_ARM.narrative
+    )
+    assert stated is not None, "the narrative states the holding torques"
+    assert [float(stated[1]), float(stated[2])] == pytest.approx(data.qfrc_bias, abs=0.05)
+
+
 def test_the_arm_stays_within_the_stated_bound_after_the_push_and_recovers_in_time(
     default_arm_run: LessonRun[ArmParams, Any],
 ) -> None:

@@ -61,7 +61,7 @@ def test_the_axes_carry_units_and_a_labelled_zeta_and_wn_grid() -> None:
         f"axes should state rad/s: {axes.get_xlabel()!r}, {axes.get_ylabel()!r}"
     )
     texts = {text.get_text() for text in axes.texts}
-    for label in ("ζ = 0.3", "ζ = 0.7", "ωn = 5", "ωn = 10", "unstable"):
+    for label in ("0.3", "0.7", "5", "10", "unstable", "grid: ζ rays,\nωn circles [rad/s]"):
         assert label in texts, f"the grid label {label!r} is missing; found {sorted(texts)}"
     assert len(pole_lines(axes)) == 2, "without an observer only two pole sets are drawn"
     (left, right), (bottom, top) = axes.get_xlim(), axes.get_ylim()
@@ -69,6 +69,18 @@ def test_the_axes_carry_units_and_a_labelled_zeta_and_wn_grid() -> None:
         assert left < pole.real < right and bottom < pole.imag < top, (
             f"the pole {pole:.2f} lies outside the view {left, right} × {bottom, top}"
         )
+
+
+@pytest.mark.parametrize("size_in", [(3.0, 2.4), (6.4, 4.8)])
+def test_no_two_grid_labels_overlap_on_a_small_or_a_large_map(size_in: tuple[float, float]) -> None:
+    figure = new_figure()
+    figure.set_size_inches(*size_in)
+    axes = draw_pole_map(figure, OPEN_LOOP, CLOSED_LOOP, OBSERVER)
+    renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    boxes = [(text.get_text(), text.get_window_extent(renderer)) for text in axes.texts]
+    for k, (name, box) in enumerate(boxes):
+        for other, other_box in boxes[k + 1 :]:
+            assert not box.overlaps(other_box), f"the labels {name!r} and {other!r} overlap"
 
 
 def test_systems_are_accepted_in_place_of_pole_arrays() -> None:

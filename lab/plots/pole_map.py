@@ -91,6 +91,10 @@ def _extent(poles: np.ndarray) -> float:
     return 1.25 * farthest if farthest > 0 else 1.0
 
 
+#: Grid labels sit on a white patch so the lines under them do not cross the digits.
+_LABEL_BOX = {"boxstyle": "square,pad=0.1", "facecolor": "white", "edgecolor": "none", "alpha": 0.8}
+
+
 def _draw_grid(
     axes: Axes, radius: float, right: float, zetas: Sequence[float], wns: Sequence[float] | None
 ) -> None:
@@ -103,15 +107,42 @@ def _draw_grid(
         end = radius * np.array([-zeta, np.sqrt(1.0 - zeta**2)])
         for sign in (1.0, -1.0):
             axes.plot([0.0, end[0]], [0.0, sign * end[1]], color=GRID_COLOR, lw=0.8, zorder=1)
+        # The number alone, centred on its ray: "ζ = …" labels overlap where rays bunch up.
         axes.text(
-            0.93 * end[0], 0.93 * end[1], f"ζ = {zeta:g}", color="0.4", fontsize=7, ha="right"
+            0.9 * end[0],
+            0.9 * end[1],
+            f"{zeta:g}",
+            color="0.4",
+            fontsize=7,
+            ha="center",
+            va="center",
+            bbox=_LABEL_BOX,
         )
     if wns is None:
         wns = [w for w in MaxNLocator(4).tick_values(0.0, radius) if 0 < w < radius]
     angle = np.linspace(np.pi / 2, 3 * np.pi / 2, 91)
     for wn in wns:
         axes.plot(wn * np.cos(angle), wn * np.sin(angle), color=GRID_COLOR, lw=0.8, zorder=1)
-        axes.text(-wn, 0.02 * radius, f"ωn = {wn:g}", color="0.4", fontsize=7, ha="right")
+        # The number alone, just under the real axis where the circle crosses it.
+        axes.text(
+            -wn,
+            -0.03 * radius,
+            f"{wn:g}",
+            color="0.4",
+            fontsize=7,
+            ha="center",
+            va="top",
+            bbox=_LABEL_BOX,
+        )
+    axes.text(
+        1.02,
+        0.0,
+        "grid: ζ rays,\nωn circles [rad/s]",
+        transform=axes.transAxes,
+        color="0.4",
+        fontsize=7,
+        va="bottom",
+    )
     axes.set_xlim(-radius, right)
     axes.set_ylim(-radius, radius)
     axes.set_aspect("equal", adjustable="box")

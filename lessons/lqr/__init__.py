@@ -79,9 +79,8 @@ What to try:
 One K (2 × 4) holds both joints of `assets/arm2.xml` at (shoulder, elbow) = (0.6, 0.8) rad.
 At 0.1 s the shoulder's reference steps (the elbow's does not: see how little it moves). At
 1.5 s a push of 5 N·m for 50 ms hits the shoulder. With the defaults it moves no joint
-further than 0.03 rad, and the arm is back within 2 mrad of where it was within 0.8 s
-(`HOLD_BOUND_RAD`, `RECOVERY_BAND_RAD`, `RECOVERY_TIME_BOUND_S`; the tests check them).
-The shoulder needs about 11 N·m just to hold the arm there.
+further than 0.03 rad, and the arm is back within 2 mrad of where it was within 0.8 s.
+The shoulder needs 9.8 N·m (and the elbow 2.9 N·m) just to hold the arm there against gravity.
 
 What to try:
 1. Raise Q_angle (or lower R_torque): the push moves the arm less and for a shorter time,

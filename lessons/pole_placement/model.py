@@ -62,7 +62,7 @@ class Params:
         low=0.1,
         high=1.5,
         step=0.05,
-        unit="1",
+        unit="-",
         label="ζ",
         help="Damping ratio of the desired poles (dimensionless; 1 = a double pole at −ωn)",
         group="Controller poles",

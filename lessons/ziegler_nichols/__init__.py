@@ -15,7 +15,8 @@ q0 (default 0.5 rad, where gravity loads it with g(q0) = m g l sin q0 = 2.35 N·
 fixed feedforward τ0 = g(q0). The motor has an **actuator lag** T_a = 0.05 s and the angle is
 measured θ = 0.03 s **late**: without them P control never oscillates (a pendulum's phase
 never reaches −180°); with them Ku ≈ 1.3 N·m/rad at 0.5 rad, inside the Kp slider's range
-(the tests check the lesson's crossover against python-control's ``margin`` on the Padé model). About q0, to first order,
+(python-control's ``margin`` finds the same crossover on a Padé model of the delay). About
+q0, to first order,
 
     G(s) = e^{-sθ} / ((T_a s + 1)(I s² + b s + k)),   k = m g l cos q0,
 

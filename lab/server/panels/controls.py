@@ -51,7 +51,7 @@ class ControlsPanel:
         self._status_gate = UpdateGate()
         self._notice: tuple[float, str] = (0.0, "")
         self._widgets: list[Any] = []
-        steps = first_steps(lesson.narrative, count=1)
+        steps = first_steps(lesson.narrative, count=1, section=f"`{lesson.name}`")
         if steps:
             self._widgets.append(
                 gui.add_markdown(f"**What to try first:** {steps[0]} *(more in the Lesson tab)*")
