@@ -31,13 +31,15 @@ M = TypeVar("M")
 
 #: The step-response keys every lesson's JSON carries for its main joint, each the
 #: :class:`~lab.analysis.step_metrics.StepMetrics` attribute it is read from (angles in rad,
-#: torque in N·m). The one place these names are declared: see :func:`joint_step_keys`.
+#: torque in N·m; ``settled`` says whether the run ended settled, so that the values read from its
+#: end are final). The one place these names are declared: see :func:`joint_step_keys`.
 STEP_METRIC_KEYS: Mapping[str, str] = MappingProxyType(
     {
         "rise_time_s": "rise_time_s",
         "overshoot_pct": "overshoot_pct",
         "settling_time_s": "settling_time_s",
         "steady_state_error_rad": "steady_state_error",
+        "settled": "settled",
         "peak_torque_nm": "peak_abs_input",
         "iae": "iae",
     }

@@ -131,6 +131,18 @@ def test_run_json_starts_with_the_lesson_and_its_params_and_ends_with_the_outcom
     )
 
 
+#: Whether each lesson's default run ends settled: all come to rest but the Ziegler–Nichols
+#: joint, whose slow loop is still rising at the end of its 10 s run.
+SETTLED_BY_DEFAULT = {name: name != "ziegler_nichols" for name in LESSONS}
+
+
+@pytest.mark.parametrize("name", list(LESSONS))
+def test_run_json_says_whether_the_default_run_settled(name: str, run_json: Any) -> None:
+    assert run_json(name)["settled"] is SETTLED_BY_DEFAULT[name], (
+        f"{name}: settled should be {SETTLED_BY_DEFAULT[name]} for the default run"
+    )
+
+
 def write_pinned() -> None:
     """Run every lesson as ``robot-lab run --json`` does and pin the shapes it prints."""
     PINNED.parent.mkdir(exist_ok=True)

@@ -210,3 +210,60 @@ def test_mismatched_lengths_raise_lab_error_naming_the_shape() -> None:
     t_s, y = first_order_step(tau_s=0.5, duration_s=5.0, n=501)
     with pytest.raises(LabError, match=r"y has shape \(500,\); expected \(501,\)"):
         step_metrics(t_s, y[:-1], 1.0)
+
+
+# -- settled: the values read from the final window are final ------------------------------------
+
+
+def ringing_step(zeta: float, wn: float, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed-form unit step of wn² / (s² + 2 ζ wn s + wn²), ζ < 1, sampled at 1 kHz."""
+    t_s = np.arange(0.0, duration_s, 0.001)
+    wd = wn * math.sqrt(1 - zeta**2)
+    phase = math.acos(zeta)
+    y = 1 - np.exp(-zeta * wn * t_s) * np.sin(wd * t_s + phase) / math.sqrt(1 - zeta**2)
+    return t_s, y
+
+
+def test_a_ringing_step_recorded_until_it_is_still_is_settled() -> None:
+    zeta, wn = 0.12, 18.0  # the envelope e^(−ζ wn t) is 1e-9 of the step after 10 s
+    t_s, y = ringing_step(zeta, wn, 10.0)
+    metrics = step_metrics(t_s, y, 1.0)
+    assert metrics.settled, (
+        f"after {10 * zeta * wn:.0f} time constants of its envelope the step is still: settled"
+    )
+
+
+def test_a_step_cut_while_it_rings_inside_the_2_percent_band_is_not_settled() -> None:
+    zeta, wn = 0.12, 18.0
+    duration_s = 2.8  # the envelope, e^(−ζ wn t)/√(1 − ζ²), is 0.24 % of the step then
+    t_s, y = ringing_step(zeta, wn, duration_s)
+    envelope = math.exp(-zeta * wn * duration_s) / math.sqrt(1 - zeta**2)
+    assert 0.002 < envelope < 0.02, "this case rings inside the 2 % band, beyond a tenth of it"
+    metrics = step_metrics(t_s, y, 1.0)
+    final_start_s = 0.95 * float(t_s[-1])
+    assert metrics.settling_time_s < final_start_s, (
+        "it has entered the 2 % band before the final window: the band alone calls it settled"
+    )
+    assert not metrics.settled, (
+        f"it still rings by {envelope:.2%} of the step, more than a tenth of the 2 % band, so "
+        f"the final value read from it is not final: not settled"
+    )
+
+
+def test_a_first_order_lag_cut_at_three_time_constants_is_not_settled() -> None:
+    t_s, y = first_order_step(1.0, 3.0, 3001)  # 5 % of the step still to go
+    metrics = step_metrics(t_s, y, 1.0)
+    assert not metrics.settled, "a lag 5 % short of its final value has not settled"
+
+
+def test_a_first_order_lag_recorded_for_twenty_time_constants_is_settled() -> None:
+    t_s, y = first_order_step(0.5, 10.0, 10001)
+    assert step_metrics(t_s, y, 1.0).settled, "e^(−20) of the step left to go: settled"
+
+
+def test_undamped_oscillation_zero_step_and_not_measured_are_not_settled() -> None:
+    t_s, y = ct.step_response(second_order(0.0), T=np.linspace(0.0, 20.0, 2001))
+    assert not step_metrics(np.asarray(t_s), np.asarray(y), 1.0).settled, "ζ = 0 never settles"
+    flat = np.linspace(0.0, 2.0, 201)
+    assert not step_metrics(flat, np.full_like(flat, 0.4), 0.5).settled, "no step, nothing settled"
+    assert not StepMetrics.not_measured().settled, "a run not measured has not settled"

@@ -44,6 +44,14 @@ _DEFAULT_FINAL_FRACTION = 0.05
 _ZERO_STEP_RTOL = 1e-12
 """A step smaller than this times the largest ``|y|`` in the window counts as no step."""
 
+STEADY_FRACTION_OF_BAND = 0.1
+"""A settled run stays this close to its final value over its tail, as a fraction of the
+settling band (a tenth of 2 % is 0.2 % of the step). See :attr:`StepMetrics.settled`."""
+
+SETTLED_TAIL_FRACTION = 0.1
+"""The tail checked for :attr:`StepMetrics.settled`: this fraction of the time from the step to
+the last sample (and never less than the final window)."""
+
 FloatArray = NDArray[np.float64]
 
 
@@ -60,7 +68,14 @@ class StepMetrics:
     * undershoot: ``100 · max(0, -min s)`` (the wrong-way dip of a non-minimum-phase
       system);
     * settling time: the first sample after which ``|s - 1| < band`` holds to the end;
-    * IAE: ``∫ |e(t)| dt`` from the step to the last sample.
+    * IAE: ``∫ |e(t)| dt`` from the step to the last sample;
+    * settled: the run ended at rest, so the values read from its final window are final:
+      over the last 10 % of the time after the step (``SETTLED_TAIL_FRACTION``, and at least
+      the final window), ``|s - 1| < STEADY_FRACTION_OF_BAND · band``: a tenth of the
+      settling band, 0.2 % of the step for 2 %. So the settling time is reached before that
+      tail, and the final value is good to about a tenth of the band. The band alone is not
+      enough: a joint still ringing at 0.5 % of the step is inside 2 %, yet a final window
+      shorter than half a period sits on one side of the swing and its mean is off by that.
 
     All times are relative to the step, in seconds. Values in "y units" are in the
     unit of the measured signal (rad for a joint angle, m for a position).
@@ -84,6 +99,10 @@ class StepMetrics:
         final_value: ``y_final``, the mean of ``y`` over the final window [y units].
         initial_value: ``y_initial``, the value the step starts from [y units].
         step_size: ``Δ = y_final - y_initial``, signed [y units].
+        settled: Whether the run had settled (see above); False if it never settled, there
+            is no step or nothing was measured. When False, ``final_value``,
+            ``steady_state_error`` and ``settling_time_s`` are not final: a longer run
+            changes them.
     """
 
     rise_time_s: float
@@ -98,11 +117,13 @@ class StepMetrics:
     final_value: float
     initial_value: float
     step_size: float
+    settled: bool
 
     @classmethod
     def not_measured(cls) -> StepMetrics:
-        """All nan: the metrics of a run that diverged or never made its step."""
-        return cls(*(math.nan,) * len(fields(cls)))
+        """All nan, not settled: the metrics of a run that diverged or never made its step."""
+        nan = {f.name: math.nan for f in fields(cls) if f.name != "settled"}
+        return cls(**nan, settled=False)
 
 
 def step_metrics(
@@ -170,6 +191,10 @@ def step_metrics(
     y_final = float(y_win[final].mean())
     y_start = float(y_win[0]) if y_initial is None else float(y_initial)
     shape = _shape_metrics(t_win, y_win, y_start, y_final, settling_band)
+    tail = final | (t_win >= (1 - SETTLED_TAIL_FRACTION) * float(t_win[-1]))
+    steady = np.abs(y_win[tail] - y_final) < STEADY_FRACTION_OF_BAND * settling_band * abs(
+        y_final - y_start
+    )
     return StepMetrics(
         **shape,
         steady_state_error=float(r_win[final].mean()) - y_final,
@@ -178,6 +203,8 @@ def step_metrics(
         final_value=y_final,
         initial_value=y_start,
         step_size=y_final - y_start,
+        # A nan settling time (never settled, or no step) compares False.
+        settled=bool(shape["settling_time_s"] <= t_win[tail][0] and steady.all()),
     )
 
 
