@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider
+from lab.plots.step_response import settled_note, settling_text
 from lab.pushes import JointPush
 from lab.results import flattened
 from lab.sim.disturbances import Push
@@ -378,8 +379,8 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
     panel_title(
         angle_axes,
         (
-            f"shoulder step: settling {metrics.step.settling_time_s:.3f} s, overshoot "
-            f"{metrics.step.overshoot_pct:.1f} % · {challenges_line(run)}"
+            f"shoulder step: settling {settling_text(metrics.step, '.3f')}, overshoot "
+            f"{metrics.step.overshoot_pct:.1f} %{settled_note(metrics.step)} · {challenges_line(run)}"
         ),
     )
     draw_torque(torque_axes, trace, params.torque_limit_nm, JOINT_NAMES)

@@ -398,3 +398,76 @@ def test_the_derivative_filter_is_what_quiets_the_d_term_under_noise() -> None:
     assert not next(c for c in failed if c.name == "quiet_damping").passed, (
         "without the filter the challenge must fail"
     )
+
+
+# -- settled: a steady-state error read from a run still ringing says so (issue #12) ----------
+
+
+def gravity_torque_nm(q_rad: float) -> float:
+    """MuJoCo's own gravity torque on the joint held still at ``q_rad`` (qfrc_bias at q̇ = 0)."""
+    model = load_model("joint.xml")
+    data = mujoco.MjData(model)
+    data.qpos[0] = q_rad
+    mujoco.mj_forward(model, data)
+    return float(data.qfrc_bias[0])
+
+
+def test_kp_80_kd_1_over_the_default_run_is_flagged_not_settled_in_the_metrics_and_json() -> None:
+    lesson_run = run(kp=80.0, kd=1.0)
+    sag = p_only_error(80.0, 1.0, MGL)
+    measured = lesson_run.metrics.step.steady_state_error
+    assert abs(measured / sag - 1) > 0.01, (
+        f"the case of issue #12: still ringing at 3 s, its error {measured:.5f} rad is off the "
+        f"P-only sag {sag:.5f} rad"
+    )
+    assert lesson_run.metrics.step.settled is False, "a run that still rings is not settled"
+    assert lesson_run.as_json()["settled"] is False, "--json says so too"
+
+
+@pytest.mark.parametrize(("kd", "duration_s"), [(1.0, 10.0), (6.0, 3.0)])
+def test_kp_80_settled_by_a_long_run_or_more_kd_reads_the_gravity_torque_over_kp(
+    kd: float, duration_s: float
+) -> None:
+    kp = 80.0
+    lesson_run = run(duration_s=duration_s, kp=kp, kd=kd)
+    step = lesson_run.metrics.step
+    assert step.settled and lesson_run.as_json()["settled"] is True, (
+        f"Kd = {kd} over {duration_s} s ends at rest: settled"
+    )
+    sag = gravity_torque_nm(step.final_value) / kp
+    assert step.steady_state_error == pytest.approx(sag, rel=1e-6), (
+        f"settled, P-only control holds where Kp·e = g(q): e = {sag:.7f} rad (MuJoCo's gravity "
+        f"torque at the final angle over Kp); measured {step.steady_state_error:.7f} rad"
+    )
+    assert step.steady_state_error == pytest.approx(p_only_error(kp, 1.0, MGL), rel=1e-6), (
+        "and it is the root of Kp·e = m g l sin(r − e)"
+    )
+
+
+def test_the_default_parameters_end_settled() -> None:
+    lesson_run = run()
+    assert lesson_run.metrics.step.settled, "the defaults ring down inside the 3 s run: settled"
+
+
+def report_texts(lesson_run: LessonRun[Params, Any]) -> str:
+    """Every text the report figure shows, joined."""
+    from matplotlib.text import Text
+
+    from lab.plots.render import new_figure
+
+    figure = new_figure()
+    LESSON.draw_report(figure, lesson_run)
+    return "\n".join(text.get_text() for text in figure.findobj(Text))
+
+
+def test_the_report_of_an_unsettled_run_says_not_settled_and_settling_not_reached() -> None:
+    texts = report_texts(run(kp=80.0, kd=1.0))
+    error_line = next(line for line in texts.splitlines() if line.startswith("ss error"))
+    assert "not settled" in error_line, f"the error is marked: {error_line!r}"
+    settling_line = next(line for line in texts.splitlines() if line.startswith("settling"))
+    assert "not reached" in settling_line, f"no final settling time: {settling_line!r}"
+
+
+def test_the_report_of_a_settled_run_does_not_say_not_settled() -> None:
+    texts = report_texts(run(kp=80.0, kd=6.0))
+    assert "not settled" not in texts and "not reached" not in texts, texts

@@ -31,6 +31,11 @@ from lab.sim.trace import Trace
 TERM_COLORS = {"p": "#1f77b4", "i": "#2ca02c", "d": "#d62728", "gravity": "#9467bd"}
 TERM_LABELS = {"p": "P term", "i": "I term", "d": "D term", "gravity": "gravity comp."}
 ANGLE_COLOR = "#ff7f0e"
+#: What a report says next to a value read from a run that had not settled
+#: (:attr:`StepMetrics.settled`): a longer run would change it.
+NOT_SETTLED = "not settled"
+#: What a report shows for the settling time of a run that had not settled.
+NOT_REACHED = "not reached"
 
 
 @dataclass
@@ -233,9 +238,8 @@ def _show_band(artists: _Artists, metrics: StepMetrics, step_time_s: float) -> N
     if visible:
         artists.band.set_y(final_deg - band_deg)
         artists.band.set_height(2 * band_deg)
-    settled = math.isfinite(metrics.settling_time_s)
-    artists.settle.set_visible(settled)
-    if settled:
+    artists.settle.set_visible(metrics.settled)
+    if metrics.settled:
         artists.settle.set_xdata([step_time_s + metrics.settling_time_s] * 2)
 
 
@@ -260,16 +264,33 @@ def _torque_range(trace: Trace, joint: int, torque_limit_nm: float | None) -> tu
     return -span, span
 
 
+def settling_text(metrics: StepMetrics, spec: str = ".3g") -> str:
+    """The settling time as a report shows it: e.g. "0.42 s"; "not reached" if the run had not
+    settled (its settling time, if any, is not final); "—" if nothing was measured."""
+    if not math.isfinite(metrics.steady_state_error):
+        return "—"
+    return f"{metrics.settling_time_s:{spec}} s" if metrics.settled else NOT_REACHED
+
+
+def settled_note(metrics: StepMetrics) -> str:
+    """Put after a value read from the run's end (the steady-state error): "  (not settled)"
+    if the run had not settled, else nothing."""
+    measured = math.isfinite(metrics.steady_state_error)
+    return f"  ({NOT_SETTLED})" if measured and not metrics.settled else ""
+
+
 def metric_lines(metrics: StepMetrics) -> list[str]:
-    """The step metrics as short lines with units."""
+    """The step metrics as short lines with units ("not settled" after the steady-state error
+    of a run that had not)."""
 
     def fmt(value: float, unit: str, scale: float = 1.0, digits: int = 3) -> str:
         return "—" if not math.isfinite(value) else f"{value * scale:.{digits}g} {unit}"
 
+    error = fmt(metrics.steady_state_error, "deg", 180 / math.pi)
     return [
         f"rise time   {fmt(metrics.rise_time_s, 's')}",
         f"overshoot   {fmt(metrics.overshoot_pct, '%')}",
-        f"settling    {fmt(metrics.settling_time_s, 's')}",
-        f"ss error    {fmt(metrics.steady_state_error, 'deg', 180 / math.pi)}",
+        f"settling    {settling_text(metrics)}",
+        f"ss error    {error}{settled_note(metrics)}",
         f"peak torque {fmt(metrics.peak_abs_input, 'N·m')}",
     ]

@@ -18,6 +18,7 @@ from lab.plots.bode import (
     draw_bode,
     heading,
 )
+from lab.plots.step_response import settled_note, settling_text
 from lessons.frequency_response.model import (
     CHART_RANGE_HZ,
     STEP_TIME_S,
@@ -108,9 +109,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     passed = all(c.passed for c in run.challenges)
     lines = [
         f"overshoot  sim {step_metrics.overshoot_pct:.1f} %  model {m.model_overshoot_pct:.1f} %",
-        f"settling   {step_metrics.settling_time_s:.2f} s"
-        if math.isfinite(step_metrics.settling_time_s)
-        else "settling   —",
+        f"settling   {settling_text(step_metrics, '.2f')}{settled_note(step_metrics)}",
         f"bandwidth  {margins.bandwidth_hz:.2f} Hz (−3 dB of T)",
         f"crossover  {margins.gain_crossover_hz:.2f} Hz",
         f"closed loop {'stable' if margins.stable else 'UNSTABLE'}",

@@ -110,6 +110,7 @@ from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.linearization import LinearModel
 from lab.parameters import slider
+from lab.plots.step_response import settled_note, settling_text
 from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
@@ -500,8 +501,9 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     panel_title(
         angle_axes,
         (
-            f"settling {metrics.step.settling_time_s:.3f} s, overshoot "
-            f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad · "
+            f"settling {settling_text(metrics.step, '.3f')}, overshoot "
+            f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad"
+            f"{settled_note(metrics.step)} · "
             f"{challenges_line(run)}"
         ),
     )

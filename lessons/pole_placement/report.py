@@ -14,6 +14,7 @@ from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
 from lab.plots.pole_map import draw_pole_map
 from lab.plots.render import register_blitter
+from lab.plots.step_response import settled_note, settling_text
 from lab.sim.assets import load_model
 from lab.sim.trace import Trace
 from lessons.pole_placement.model import (
@@ -134,10 +135,10 @@ def _notes(run: LessonRun[Params, Metrics]) -> list[str]:
 
     lines = [
         f"K = [{m.K[0]:.3g}, {m.K[1]:.3g}]  N̄ = {m.reference_gain:.3g}",
-        f"settling  {number(step.settling_time_s)} s  (predicted {number(m.predicted_settling_time_s)})",
+        f"settling  {settling_text(step)}  (predicted {number(m.predicted_settling_time_s)})",
         f"overshoot {number(step.overshoot_pct)} %  (predicted {number(m.predicted_overshoot_pct)})",
         f"peak τ    {number(step.peak_abs_input)} N·m  (linear {number(m.predicted_peak_torque_nm)})",
-        f"ss error  {number(step.steady_state_error)} rad",
+        f"ss error  {number(step.steady_state_error)} rad{settled_note(step)}",
         f"challenges {sum(c.passed for c in run.challenges)}/{len(run.challenges)} passed",
     ]
     if run.diverged and run.result.divergence is not None:

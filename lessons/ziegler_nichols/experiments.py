@@ -13,6 +13,7 @@ from lab.lesson import (
     Experiment,
     ExperimentResult,
 )
+from lab.plots.step_response import settling_text
 from lab.results import to_json
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback
@@ -206,7 +207,7 @@ def _compare_run(params: Params, progress: ProgressCallback) -> ExperimentResult
     summary = to_json({rule: response for rule, (response, _) in results.items()})
     markdown = "| rule | overshoot [%] | settling [s] | decay ratio | peak torque [N·m] |\n|---|---|---|---|---|\n"
     markdown += "\n".join(
-        f"| {rule} | {m.step.overshoot_pct:.1f} | {m.step.settling_time_s:.2f} | {m.decay_ratio:.2f} | {m.step.peak_abs_input:.2f} |"
+        f"| {rule} | {m.step.overshoot_pct:.1f} | {settling_text(m.step, '.2f')} | {m.decay_ratio:.2f} | {m.step.peak_abs_input:.2f} |"
         for rule, (m, _) in results.items()
     )
     data = {rule: (trace.t_s, trace.q[:, 0], metrics) for rule, (metrics, trace) in results.items()}
@@ -219,7 +220,7 @@ def _compare_draw(figure: Figure, result: ExperimentResult) -> None:
     axes = figure.subplots()
     q0, size = result.data["q0"], result.data["step"]
     for rule, (t, q, m) in result.data["runs"].items():
-        label = f"{rule}: OS {m.step.overshoot_pct:.0f} %, Ts {m.step.settling_time_s:.1f} s, DR {m.decay_ratio:.2f}"
+        label = f"{rule}: OS {m.step.overshoot_pct:.0f} %, Ts {settling_text(m.step, '.1f')}, DR {m.decay_ratio:.2f}"
         axes.plot(t, (q - q0) / size, label=label)
     axes.axhline(1.0, color="k", lw=0.8, ls="--")
     axes.set_ylim(-0.5, 2.5)
