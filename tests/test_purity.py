@@ -13,7 +13,7 @@ PURE_IMPORTS = textwrap.dedent(
     import importlib, json, pkgutil, sys
 
     for name in ("lab", "lab.sim", "lab.controllers", "lab.analysis", "lab.plots", "lab.lesson",
-                 "lab.parameters", "lab.cli", "lessons"):
+                 "lab.parameters", "lab.links", "lab.cli", "lessons"):
         importlib.import_module(name)
     import lessons
     lesson_modules = [m.name for m in pkgutil.walk_packages(lessons.__path__, "lessons.")]
