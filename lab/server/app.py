@@ -7,6 +7,11 @@ port, answers only requests that name the lab in ``Host`` and come from its own 
 (:mod:`lab.server.guards`), and validates every value a browser sends
 (:mod:`lab.server.widgets`).
 
+A tab's page address is a link to its setup (:mod:`lab.links`): a tab opened with
+``?lesson=X&kp=…`` starts lesson X with those values, made safe, and is told what was ignored or
+clamped; the address bar and the link under the picker follow the tab's lesson and values
+(:mod:`lab.server.page_link`).
+
 Nothing outlives its tab: a tab that closes while its session is still being built gets that
 session closed as soon as it is built; a session whose simulation thread dies of an error is
 restarted (and its tab told); :meth:`LabServer.stop` ends every session and the render
@@ -29,17 +34,19 @@ import time
 import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import viser
 
 from lab.errors import LabError
 from lab.lesson import Lesson
+from lab.links import Link, link_query, read_link
 from lab.server import guards
 from lab.server.frame import TabFrame
 from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
+from lab.server.page_link import ROUTE, PageLinks, is_browser, replace_url_script, run_script
 from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
 from lab.sim.mujoco_logging import quiet_mujoco_logging
@@ -58,6 +65,9 @@ RESTART_WINDOW_S = 60.0
 #: How long stopping waits for the sessions' threads, and for a busy render process [s].
 STOP_SESSIONS_TIMEOUT_S = 3.0
 STOP_RENDER_TIMEOUT_S = 1.0
+#: How long a browser tab's connect waits for its page's address before opening the default
+#: lesson [s]; an address that comes later is opened when it comes.
+LINK_WAIT_S = 10.0
 #: The address to open on this machine for a server bound to every interface.
 LOCAL_NAME_OF_WILDCARD = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}
 
@@ -138,6 +148,8 @@ class _Tab:
     connected: bool = False
     departed: bool = False
     restarts_s: list[float] = dataclasses.field(default_factory=list)
+    #: Held while the tab's link is read and sent (the newest values are sent last).
+    link_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
 
 
 class LabServer:
@@ -192,13 +204,14 @@ class LabServer:
             RenderPool(render_processes) if render_processes > 0 else InlineExecutor()
         )
         self.progress_queues = ProgressQueues(cross_process=render_processes > 0)
+        self.page_links = PageLinks(self._open_late_link)
         self.viser = _LabViserServer(host=host, port=port, verbose=False)
         self.host = host
         try:
             if port != 0 and self.viser.get_port() != port:
                 raise LabError(f"port {port} on {host} is busy; choose another port with --port")
             self.origin_policy = OriginPolicy.for_server(host, self.viser.get_port(), origins)
-            guards.install(self.viser, self.origin_policy)
+            guards.install(self.viser, self.origin_policy, {ROUTE: self.page_links.answer})
         except LabError:
             self.viser.stop()
             self.executor.shutdown(wait=False, cancel_futures=True)
@@ -256,9 +269,35 @@ class LabServer:
             if tab.departed or self._stopping:
                 self._forget(client.client_id)
                 return
+        link = self._page_link(client)  # the tab's lock is free meanwhile: it may depart
+        with tab.lock:
+            if tab.departed or self._stopping:
+                self._forget(client.client_id)
+                return
             titles = {name: entry.title for name, entry in self.lessons.items()}
-            tab.frame = TabFrame(client, titles, self.default_lesson, lambda: self._switch(client))
-            self._open(tab, client, self.default_lesson)
+            tab.frame = TabFrame(client, titles, link.lesson, lambda: self._switch(client))
+            self._open(tab, client, link)
+
+    def _page_link(self, client: viser.ClientHandle) -> Link:
+        """What the tab's page address asks for (a browser's: others have none to tell)."""
+        query = None
+        if is_browser(self.viser, client.client_id):
+            query = self.page_links.wait(self.page_links.ask(client), LINK_WAIT_S)
+        return read_link(query or "", self.lessons, self.default_lesson)
+
+    def _open_late_link(self, client_id: int, query: str) -> None:
+        """A page address that came after the tab opened the default lesson: open what it
+        asks for (its own thread)."""
+        link = read_link(query, self.lessons, self.default_lesson)
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None or tab.frame is None or link == Link(self.default_lesson):
+            return  # the address asks for nothing: the tab has what it wants
+        with tab.lock:
+            if tab.departed or self._stopping or tab.frame is None:
+                return
+            tab.frame.show_picked(self.lessons[link.lesson])
+            self._replace(tab, tab.frame.client, link.lesson, link)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         tab = self._tab(client.client_id)
@@ -267,23 +306,51 @@ class LabServer:
             session, tab.session = tab.session, None
             if tab.connected:
                 self._forget(client.client_id)
+        self.page_links.forget(client.client_id)
         if tab.frame is not None:
             tab.frame.close()
         if session is not None:
             session.close()
 
-    def _open(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
-        """Build the tab's session in its frame (``tab.lock`` held); close it at once if the tab
-        left or the server began stopping meanwhile."""
+    def _open(self, tab: _Tab, client: viser.ClientHandle, link: Link) -> None:
+        """Build the tab's session of ``link.lesson`` with its values in its frame (``tab.lock``
+        held); close it at once if the tab left or the server began stopping meanwhile. Tell
+        the tab what the link asked for that could not be used."""
         assert tab.frame is not None
-        session = self._build(tab.frame, lesson_name)
+        session = self._build(tab, tab.frame, link)
         if session is not None and (tab.departed or self._stopping):
             session.close()
             session = None
         tab.session = session
+        if session is None:
+            return
+        self._show_link(tab)
+        if link.notes:
+            text = " ".join(link.notes)
+            session.tab.controls.notify(f"**From the link:** {text}")
+            _notify(
+                client,
+                "Some of the link's values were not used as given",
+                text,
+                "yellow",
+                auto_close_seconds=None,  # it stays until closed: the student should read it
+            )
 
-    def _build(self, frame: TabFrame, lesson_name: str) -> LessonSession | None:
-        client = frame.client
+    def _show_link(self, tab: _Tab) -> None:
+        """Put the tab's current setup in its address bar and under its picker."""
+        with tab.link_lock:
+            session, frame = tab.session, tab.frame
+            if session is None or frame is None:
+                return
+            query = link_query(session.lesson, session.params)
+            try:
+                frame.show_link(query)
+                run_script(frame.client, replace_url_script(query))
+            except Exception:  # the connection is closed; nobody to show it to
+                LOGGER.debug("could not show tab %s its link", frame.client.client_id)
+
+    def _build(self, tab: _Tab, frame: TabFrame, link: Link) -> LessonSession | None:
+        client, lesson_name = frame.client, link.lesson
         try:
             return LessonSession(
                 frame,
@@ -292,6 +359,8 @@ class LabServer:
                 executor=self.executor,
                 progress_queues=self.progress_queues,
                 frame_rate_hz=self.frame_rate_hz,
+                params=link.params(self.lessons),
+                on_params=lambda _: self._show_link(tab),
             )
         except Exception:  # a bug: log it, tell the tab, keep serving the others
             LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)
@@ -313,13 +382,20 @@ class LabServer:
                 return
             self._replace(tab, client, lesson_name)
 
-    def _replace(self, tab: _Tab, client: viser.ClientHandle, lesson_name: str) -> None:
-        """Close the tab's session and open ``lesson_name`` in its place (``tab.lock`` held)."""
+    def _replace(
+        self,
+        tab: _Tab,
+        client: viser.ClientHandle,
+        lesson_name: str,
+        link: Link | None = None,
+    ) -> None:
+        """Close the tab's session and open ``lesson_name`` in its place, with the values of
+        ``link`` (default: the lesson's defaults; ``tab.lock`` held)."""
         old, tab.session = tab.session, None
         if old is not None:
             old.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
             old.release()  # its own widgets go; the frame stays for the next lesson
-        self._open(tab, client, lesson_name)
+        self._open(tab, client, link if link is not None else Link(lesson_name))
 
     # -- supervision -------------------------------------------------------------------------------
 
@@ -423,10 +499,16 @@ def _take_session(tab: _Tab) -> LessonSession | None:
         tab.lock.release()
 
 
-def _notify(client: viser.ClientHandle, title: str, body: str) -> None:
-    """A red notification in the tab (best effort: the tab may be gone)."""
+def _notify(
+    client: viser.ClientHandle,
+    title: str,
+    body: str,
+    color: Literal["red", "yellow"] = "red",
+    auto_close_seconds: float | None = 12.0,
+) -> None:
+    """A notification in the tab, red unless told (best effort: the tab may be gone)."""
     try:
-        client.add_notification(title, body, color="red", auto_close_seconds=12)
+        client.add_notification(title, body, color=color, auto_close_seconds=auto_close_seconds)
     except Exception:  # the connection is closed; nobody to tell
         LOGGER.debug("could not notify tab %s", client.client_id, exc_info=True)
 

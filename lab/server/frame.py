@@ -97,6 +97,7 @@ class TabFrame:
     Attributes:
         heading: The lesson's title and summary (left panel).
         picker: The Lesson dropdown.
+        link: The link to the tab's current setup (under the picker).
         status: The live arm's status line.
         panel: The right-hand panel.
         report_image: The report image (Report tab).
@@ -122,7 +123,9 @@ class TabFrame:
         self.picker = gui.add_dropdown(
             "Lesson", options=tuple(self._names), initial_value=lesson_titles[first_lesson]
         )
-        self.picker.on_update(lambda _: on_pick_lesson())
+        self._quiet = False  # the picker is being set by the server, not picked by the user
+        self.picker.on_update(lambda _: None if self._quiet else on_pick_lesson())
+        self.link = gui.add_markdown("")
         self.status = gui.add_markdown("Starting…")
         self.panel = gui.add_panel(visible=False)  # shown once its width is known
         self.panel.dock_right()
@@ -144,6 +147,19 @@ class TabFrame:
         assigning its value would call its callback)."""
         self.heading.content = f"## {lesson.title}\n{lesson.summary}"
         self.status.content = "Starting…"
+
+    def show_picked(self, lesson: Lesson[Any, Any]) -> None:
+        """Show ``lesson`` in the picker without it counting as the user's pick (a link asked
+        for it)."""
+        self._quiet = True  # viser calls the picker's callbacks inside the assignment
+        try:
+            self.picker.value = lesson.title
+        finally:
+            self._quiet = False
+
+    def show_link(self, query: str) -> None:
+        """Offer the link (``lesson=…&kp=…``) that reopens the tab's current setup."""
+        self.link.content = f"🔗 [Link to this setup](?{query}) · reload or share it"
 
     def picked_lesson(self) -> str | None:
         """The name of the lesson the picker shows (the newest the user picked)."""

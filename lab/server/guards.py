@@ -14,7 +14,10 @@ than run unguarded — and tests/test_server.py exercises each over a real socke
 2. **Host and Origin** (the websockets server's ``process_request`` hook, which viser uses to
    serve its page): every HTTP request and websocket handshake is checked first by an
    :class:`~lab.server.origin.OriginPolicy`; a refusal is a 403 and one log line.
-3. **Incoming frames** (each accepted connection's ``recv``): a frame that
+3. **The lab's own HTTP routes**: a request whose path ends in one of ``routes`` (after the
+   Host and Origin checks) is answered by its handler, with the request's query, on viser's
+   loop (:mod:`lab.server.page_link`: a tab reporting its page's address).
+4. **Incoming frames** (each accepted connection's ``recv``): a frame that
    :func:`~lab.server.inbound.frame_refusal` refuses is dropped with one short log line, so
    viser never converts a wrong-typed value and a malformed frame never drops the tab.
 """
@@ -25,7 +28,7 @@ import asyncio
 import contextlib
 import http
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import viser
@@ -42,6 +45,9 @@ LOGGER = logging.getLogger("lab.server")
 LOGGED_REFUSALS_PER_TAB = 20
 #: How long installing may wait for viser's event loop [s].
 INSTALL_TIMEOUT_S = 5.0
+
+#: A route's handler: the request's query in, the response's status out (on viser's loop).
+Route = Callable[[str], http.HTTPStatus]
 
 
 class LoopSafeEvent(asyncio.Event):
@@ -75,8 +81,12 @@ class LoopSafeEvent(asyncio.Event):
             self._owner_loop.call_soon_threadsafe(super().set)
 
 
-def install(server: viser.ViserServer, policy: OriginPolicy) -> None:
-    """Install the three guards on a freshly started ``server``.
+def install(
+    server: viser.ViserServer, policy: OriginPolicy, routes: Mapping[str, Route] | None = None
+) -> None:
+    """Install the guards on a freshly started ``server``, and the lab's ``routes`` (path →
+    handler; a path matches the end of a request's path, so a proxy may serve the lab under a
+    prefix).
 
     Raises:
         LabError: if this viser does not have the internals the guards need.
@@ -86,7 +96,9 @@ def install(server: viser.ViserServer, policy: OriginPolicy) -> None:
     if loop is None:
         raise LabError("the viser server has no event loop; cannot install the lab's guards")
     websock.on_client_connect(_make_client_buffer_safe)
-    future = asyncio.run_coroutine_threadsafe(_install_on_loop(server, policy), loop)
+    future = asyncio.run_coroutine_threadsafe(
+        _install_on_loop(server, policy, dict(routes or {})), loop
+    )
     try:
         future.result(INSTALL_TIMEOUT_S)
     except TimeoutError:
@@ -95,7 +107,9 @@ def install(server: viser.ViserServer, policy: OriginPolicy) -> None:
     websock.disconnect_all_clients()
 
 
-async def _install_on_loop(server: viser.ViserServer, policy: OriginPolicy) -> None:
+async def _install_on_loop(
+    server: viser.ViserServer, policy: OriginPolicy, routes: dict[str, Route]
+) -> None:
     """On viser's loop, so that no handshake or wake-up interleaves with the swap."""
     websockets_server = _websockets_server()
     original = websockets_server.process_request
@@ -109,6 +123,11 @@ async def _install_on_loop(server: viser.ViserServer, policy: OriginPolicy) -> N
             return connection.respond(http.HTTPStatus.FORBIDDEN, f"Forbidden: {refusal}\n")
         if _is_upgrade(request):
             _guard_frames(connection, widget_lookup)
+        else:
+            path, _, query = request.path.partition("?")
+            for route, handler in routes.items():
+                if path.endswith(f"/{route}"):
+                    return connection.respond(handler(query), "")
         return None if original is None else original(connection, request)
 
     websockets_server.process_request = process_request

@@ -40,9 +40,12 @@ class ProtocolClient:
             (``time.perf_counter()`` at arrival).
     """
 
-    def __init__(self, url: str, timeout_s: float = 10.0) -> None:
+    def __init__(self, url: str, timeout_s: float = 10.0, origin: str | None = None) -> None:
+        """Connect to the lab at ``url``; with ``origin``, send it as a browser does (the lab
+        then asks the "page" for its address: see :mod:`lab.server.page_link`)."""
         self._connection: ClientConnection = connect(
             url.replace("http://", "ws://"),
+            origin=origin,  # type: ignore[arg-type]
             subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
             max_size=None,
             open_timeout=timeout_s,

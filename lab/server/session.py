@@ -17,6 +17,7 @@ import math
 import queue
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Executor
 from typing import Any
 
@@ -71,6 +72,8 @@ class LessonSession:
         executor: Where headless runs and plots are computed (the server's render process).
         progress_queues: Where experiments' progress comes back from (default: same process).
         frame_rate_hz: Scene update rate.
+        params: The parameters to start with (default: the lesson's defaults).
+        on_params: Called with the new parameters after each change (viser's thread pool).
     """
 
     def __init__(
@@ -81,12 +84,15 @@ class LessonSession:
         executor: Executor,
         progress_queues: ProgressQueues | None = None,
         frame_rate_hz: float = FRAME_RATE_HZ,
+        params: Any | None = None,
+        on_params: Callable[[Any], None] | None = None,
     ) -> None:
         client = frame.client
         self.frame, self.client, self.lesson, self.model = frame, client, lesson, model
         self.stats = SessionStats()
         self._lock = threading.Lock()
-        self._params = lesson.default_params()
+        self._params = lesson.default_params() if params is None else params
+        self._on_params = on_params
         self._params_version = 0
         self._commands: queue.SimpleQueue[str] = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -131,6 +137,8 @@ class LessonSession:
             self._params_version += 1
             params = self._params
         self.tab.report.submit(params)
+        if self._on_params is not None:
+            self._on_params(params)
 
     # -- the simulation thread ----------------------------------------------------------------
 
