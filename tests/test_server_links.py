@@ -6,6 +6,7 @@ from __future__ import annotations
 import http
 import json
 import re
+import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -16,7 +17,7 @@ from helpers import wait_until
 
 from lab.server import app
 from lab.server.app import LabServer
-from lab.server.page_link import ROUTE
+from lab.server.page_link import ROUTE, Coalesced
 from lab.server.protocol_client import ProtocolClient
 from lab.server.session import LessonSession
 from lessons import LESSONS
@@ -131,3 +132,17 @@ def test_an_answer_for_no_tab_or_of_the_wrong_shape_is_refused(lab) -> None:
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(f"{lab.url}/{ROUTE}?token=a&token=b", timeout=10)
     assert refused.value.code == http.HTTPStatus.BAD_REQUEST
+
+
+def test_address_updates_in_quick_succession_are_coalesced_into_one_trailing_update() -> None:
+    calls: list[float] = []
+    coalesced = Coalesced(lambda: calls.append(time.monotonic()), period_s=0.3)
+    coalesced()
+    assert len(calls) == 1, "the first update goes out at once"
+    for _ in range(50):
+        coalesced()
+    assert len(calls) == 1, "the next ones wait for the end of the period"
+    wait_until(lambda: len(calls) == 2, 5, "the trailing update")
+    assert calls[1] - calls[0] >= 0.29
+    time.sleep(0.5)
+    assert len(calls) == 2, "fifty calls, one trailing update"

@@ -46,7 +46,14 @@ from lab.server import guards
 from lab.server.frame import TabFrame
 from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
-from lab.server.page_link import ROUTE, PageLinks, is_browser, replace_url_script, run_script
+from lab.server.page_link import (
+    ROUTE,
+    Coalesced,
+    PageLinks,
+    is_browser,
+    replace_url_script,
+    run_script,
+)
 from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
 from lab.sim.mujoco_logging import quiet_mujoco_logging
@@ -150,6 +157,8 @@ class _Tab:
     restarts_s: list[float] = dataclasses.field(default_factory=list)
     #: Held while the tab's link is read and sent (the newest values are sent last).
     link_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
+    #: Shows the tab's link after a value change, at most every ADDRESS_PERIOD_S.
+    link_updates: Coalesced | None = None
 
 
 class LabServer:
@@ -276,6 +285,7 @@ class LabServer:
                 return
             titles = {name: entry.title for name, entry in self.lessons.items()}
             tab.frame = TabFrame(client, titles, link.lesson, lambda: self._switch(client))
+            tab.link_updates = Coalesced(lambda: self._show_link(tab))
             self._open(tab, client, link)
 
     def _page_link(self, client: viser.ClientHandle) -> Link:
@@ -307,6 +317,8 @@ class LabServer:
             if tab.connected:
                 self._forget(client.client_id)
         self.page_links.forget(client.client_id)
+        if tab.link_updates is not None:
+            tab.link_updates.cancel()
         if tab.frame is not None:
             tab.frame.close()
         if session is not None:
@@ -360,7 +372,7 @@ class LabServer:
                 progress_queues=self.progress_queues,
                 frame_rate_hz=self.frame_rate_hz,
                 params=link.params(self.lessons),
-                on_params=lambda _: self._show_link(tab),
+                on_params=lambda _: tab.link_updates() if tab.link_updates else None,
             )
         except Exception:  # a bug: log it, tell the tab, keep serving the others
             LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)

@@ -23,8 +23,10 @@ from __future__ import annotations
 import http
 import json
 import logging
+import math
 import secrets
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from urllib.parse import parse_qs
@@ -38,6 +40,9 @@ LOGGER = logging.getLogger("lab.server")
 
 #: Where a tab's script reports the page's query, relative to the page.
 ROUTE = "robot-lab/link"
+#: The address bar is rewritten at most once per this period while values change [s] (Chrome
+#: throttles, with a console message, a page that rewrites it too often: 200 times in 10 s).
+ADDRESS_PERIOD_S = 0.25
 #: A request line longer than this is not read [characters] (the token, the key names and a
 #: query of MAX_QUERY_CHARS written out with %-escapes).
 MAX_REQUEST_CHARS = 4 * MAX_QUERY_CHARS
@@ -149,3 +154,42 @@ class PageLinks:
                 target=self._on_late, args=(asked.client_id, queries[0]), daemon=True
             ).start()
         return http.HTTPStatus.NO_CONTENT
+
+
+class Coalesced:
+    """Calls ``action`` at most once per ``period_s``: a call within the period after the last
+    is put off to its end, and the calls put off meanwhile are served by that one (``action``
+    reads the newest state itself). Thread-safe; the put-off call runs on a timer thread."""
+
+    def __init__(self, action: Callable[[], None], period_s: float = ADDRESS_PERIOD_S) -> None:
+        self._action = action
+        self._period_s = period_s
+        self._lock = threading.Lock()
+        self._last_s = -math.inf
+        self._timer: threading.Timer | None = None
+
+    def __call__(self) -> None:
+        with self._lock:
+            if self._timer is not None:
+                return  # the put-off call will serve this one
+            wait_s = self._last_s + self._period_s - time.monotonic()
+            if wait_s > 0:
+                self._timer = threading.Timer(wait_s, self._run)
+                self._timer.daemon = True
+                self._timer.start()
+                return
+            self._last_s = time.monotonic()
+        self._action()
+
+    def _run(self) -> None:
+        with self._lock:
+            self._timer = None
+            self._last_s = time.monotonic()
+        self._action()
+
+    def cancel(self) -> None:
+        """Drop a put-off call (the tab is gone)."""
+        with self._lock:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
