@@ -54,6 +54,7 @@ class Page:
         pixel_ratio: float = 1.0,
     ) -> None:
         self.context = browser.new_context(viewport=screen, device_scale_factor=pixel_ratio)
+        self.context.set_default_timeout(PAGE_WAIT_S * 1000)
         self.page = self.context.new_page()
         self.errors: list[str] = []
         self.page.on("console", self._console)

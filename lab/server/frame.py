@@ -48,8 +48,9 @@ REPORT_PANEL_MAX_WIDTH_PX = 840
 #: The scope chart's padding (top, right, bottom, left) [px]: room above the top axis label.
 SCOPE_PADDING_PX = (12, 24, 0, 0)
 #: How long the report panel waits for the canvas size before it shows at its narrowest [s]
-#: (a page that never reports one, or a very slow one).
-PANEL_SIZE_WAIT_S = 6.0
+#: (a page that never reports one, or a very slow one: a page busy compiling software WebGL
+#: shaders on a loaded machine measured itself after more than 6 s in CI).
+PANEL_SIZE_WAIT_S = 20.0
 
 
 def window_width_px(

@@ -76,12 +76,16 @@ def replace_url_script(query: str) -> str:
 
 def run_script(client: viser.ClientHandle, source: str) -> None:
     """Run ``source`` in the tab (viser has no public call for it; see the module's text)."""
-    client._websock_connection.queue_message(viser_messages.RunJavascriptMessage(source=source))
+    connection = getattr(client, "_websock_connection", None)
+    if connection is not None:  # (a viser without it: the address is simply not kept)
+        connection.queue_message(viser_messages.RunJavascriptMessage(source=source))
 
 
 def is_browser(server: viser.ViserServer, client_id: int) -> bool:
     """Whether the tab's websocket handshake came with an ``Origin`` (every browser sends one)."""
-    connection = server._websock_server._live_connections.get(client_id)
+    # A viser without these internals: no tab is asked, links are off, nothing else changes.
+    websock = getattr(server, "_websock_server", None)
+    connection = getattr(websock, "_live_connections", {}).get(client_id)
     request = getattr(connection, "request", None)
     return request is not None and request.headers.get("Origin") is not None
 
