@@ -560,3 +560,28 @@ def test_the_divergence_hint_names_the_controller_in_use() -> None:
     assert impedance.startswith("Impedance") and "admittance" not in impedance.lower()
     assert admittance.startswith("Admittance")
     assert shaped.startswith("Inertia-shaped impedance")
+
+
+def test_the_scope_shows_the_tips_force_with_one_sign_for_measured_and_commanded() -> None:
+    from lessons.impedance_admittance import SCOPE
+
+    names = [series.label for series in SCOPE.series]
+    for controller in ("impedance", "admittance"):
+        params = dataclasses.replace(Params(), controller=controller)
+        simulation = build_simulation(LESSON.load_model(), params)
+        simulation.run(sc.SCENARIO_END_S - sc.FINAL_WINDOW_S)
+        samples = []
+        while simulation.time_s < sc.SCENARIO_END_S:
+            simulation.step()
+            samples.append(dict(zip(names, SCOPE.sample(simulation), strict=True)))
+        measured = float(np.mean([s["F_x by the tip, measured [N]"] for s in samples]))
+        commanded = float(np.mean([s["F_x commanded [N]"] for s in samples]))
+        assert commanded > 1.0 and measured > 1.0, (
+            f"{controller}: pressing into the wall, both lines should be positive: "
+            f"{measured:.2f} N measured by the F/T sensor, {commanded:.2f} N commanded"
+        )
+        if controller == "impedance":  # (admittance chatters on this wall: no steady contact)
+            assert measured == pytest.approx(commanded, rel=0.1), (
+                f"in a steady contact the two lines meet: {measured:.2f} N measured, "
+                f"{commanded:.2f} N commanded"
+            )

@@ -26,6 +26,10 @@ def test_a_sweep_reads_each_metric_by_the_key_robot_lab_run_json_prints() -> Non
     result = sweep(LESSON, Params(), "kp", [20.0, 40.0], duration_s=0.6)
     for key, attribute in STEP_METRIC_KEYS.items():
         expected = [getattr(run.metrics.step, attribute) for run in result.runs]
+        if any(isinstance(value, bool) for value in expected):  # a flag: not a swept number
+            with pytest.raises(LabError, match="must be a number"):
+                result.metric(key)
+            continue
         assert result.metric(key) == pytest.approx(expected, nan_ok=True), (
             f"sweep metric {key!r} should be StepMetrics.{attribute} of each run"
         )

@@ -160,7 +160,8 @@ class TabFrame:
 
     def show_link(self, query: str) -> None:
         """Offer the link (``lesson=…&kp=…``) that reopens the tab's current setup."""
-        self.link.content = f"🔗 [Link to this setup](?{query}) · reload or share it"
+        # (no emoji: a browser without an emoji font draws a box)
+        self.link.content = f"[Link to this setup](?{query}) · reload or share it"
 
     def picked_lesson(self) -> str | None:
         """The name of the lesson the picker shows (the newest the user picked)."""

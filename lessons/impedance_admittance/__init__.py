@@ -292,25 +292,27 @@ def force_arrows(simulation: Simulation) -> list[ForceArrow]:
 
 
 def scope_sample(simulation: Simulation) -> tuple[float, ...]:
-    """The live scope: the tip's x and x_d [mm], the measured (F/T) and commanded force along x
-    [N] — position tracking and contact force as they happen."""
+    """The live scope: the tip's x and x_d [mm], and the force the tip exerts along x [N] as
+    the F/T sensor measures it and as the controller commands it (one sign for both: in a
+    steady contact the two lines meet) — position tracking and contact force as they happen."""
     tip_x_m = float(simulation.data.site("ee").xpos[0])
     target_x_m = float(_get_target(simulation)[0])
     measured = measured_force_world_n(simulation)
     commanded = commanded_force_world_n(_scenario_controller(simulation).inner)
-    return (1000 * tip_x_m, 1000 * target_x_m, float(measured[0]), float(commanded[0]))
+    # measured_force_world_n is the force on the tip; the tip exerts its opposite.
+    return (1000 * tip_x_m, 1000 * target_x_m, -float(measured[0]), float(commanded[0]))
 
 
 SCOPE = LiveScope(
     series=(
         ScopeSeries("tip x [mm]", "left", "#1f77b4"),
         ScopeSeries("x_d [mm]", "left", "#777777", dashed=True),
-        ScopeSeries("F_x measured [N]", "right", "#d62728"),
+        ScopeSeries("F_x by the tip, measured [N]", "right", "#d62728"),
         ScopeSeries("F_x commanded [N]", "right", "#9467bd", dashed=True),
     ),
     sample=scope_sample,
     left_label="x [mm]",
-    right_label="force along x [N]",
+    right_label="tip's force along x [N]",
 )
 
 
