@@ -17,7 +17,6 @@ are left alone, without a note.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -134,7 +133,7 @@ def _read_value(spec: ParamSpec, text: str) -> tuple[Any | None, str | None]:
     except ValueError:
         return None, f"{ignored}: not a number (valid: {spec.range_text})."
     safe = coerce_value(spec, number)
-    if safe is None or not math.isfinite(number):
+    if safe is None:  # NaN or ±inf
         return None, f"{ignored}: not a finite number (valid: {spec.range_text})."
     if safe != number:
         unit = f" {spec.unit}" if spec.unit else ""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 #: How long a browser test waits on anything the page must do first [s]. Software WebGL compiles
 #: a scene's shaders on the page's thread: on a busy machine a page can stop answering for 20 s
@@ -20,6 +21,17 @@ def wait_until(
         if time.perf_counter() > deadline:
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
         time.sleep(0.02)
+
+
+def open_tab(server: Any) -> tuple[Any, Any]:
+    """Connect a protocol client to a running ``LabServer``: (the client, its new session)."""
+    from lab.server.protocol_client import ProtocolClient
+
+    before = set(server.sessions)
+    client = ProtocolClient(server.url)
+    wait_until(lambda: len(set(server.sessions) - before) == 1, what="the tab's session")
+    (client_id,) = set(server.sessions) - before
+    return client, server.sessions[client_id]
 
 
 def counting_experiment_run(params, progress):  # type: ignore[no-untyped-def]

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import msgspec
 import pytest
 import viser
-from helpers import wait_until
+from helpers import open_tab, wait_until
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
@@ -54,13 +54,10 @@ def handshake(server: LabServer, origin: str | None = None, host: str | None = N
 
 @pytest.fixture
 def tab(server: LabServer) -> Iterator[tuple[ProtocolClient, LessonSession]]:
-    before = set(server.sessions)
-    client = ProtocolClient(server.url)
-    wait_until(lambda: len(set(server.sessions) - before) == 1, what="the tab's session")
-    (client_id,) = set(server.sessions) - before
-    yield client, server.sessions[client_id]
+    client, session = open_tab(server)
+    yield client, session
     client.close()
-    wait_until(lambda: client_id not in server.sessions, what="the session to close")
+    wait_until(lambda: session.client.client_id not in server.sessions, what="the session to close")
 
 
 # -- Host and Origin ---------------------------------------------------------------------------

@@ -10,6 +10,7 @@ import pytest
 import viser._messages as messages
 
 from lab.server.inbound import Widget, frame_refusal, shown, value_refusal
+from lab.server.protocol_client import first_camera_message
 
 SLIDER = Widget("Kp [N·m/rad]", 20.0)
 COUNT = Widget("points", 6)
@@ -128,18 +129,7 @@ def test_a_transform_control_update_needs_three_finite_numbers(position: object)
 def test_a_well_formed_transform_control_update_and_camera_pass() -> None:
     drag = messages.TransformControlsUpdateMessage("/hand", (1.0, 0.0, 0.0, 0.0), (0.1, 0.0, 0.5))
     assert frame_refusal(encode(drag), WIDGETS.get) is None
-    camera = messages.ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(1.0, -2.0, 1.5),
-        fov=1.0,
-        near=0.01,
-        far=100.0,
-        image_height=800,
-        image_width=1200,
-        look_at=(0.0, 0.0, 0.8),
-        up_direction=(0.0, 0.0, 1.0),
-    )
-    assert frame_refusal(encode(camera), WIDGETS.get) is None
+    assert frame_refusal(encode(first_camera_message()), WIDGETS.get) is None
 
 
 def test_shown_cuts_a_long_value_to_one_short_line() -> None:

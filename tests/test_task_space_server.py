@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 import task_space_probe
-from helpers import wait_until
+from helpers import open_tab, wait_until
 
 from lab.errors import LabError
 from lab.pushes import SitePush
@@ -40,15 +40,13 @@ def probe_server() -> Iterator[LabServer]:
 
 @pytest.fixture
 def tab(probe_server: LabServer) -> Iterator[tuple[ProtocolClient, LessonSession]]:
-    before = set(probe_server.sessions)
-    client = ProtocolClient(probe_server.url)
-    wait_until(lambda: len(set(probe_server.sessions) - before) == 1, what="the tab's session")
-    (client_id,) = set(probe_server.sessions) - before
-    session = probe_server.sessions[client_id]
+    client, session = open_tab(probe_server)
     wait_until(lambda: session.stats.frames > 3, what="frames")
     yield client, session
     client.close()
-    wait_until(lambda: client_id not in probe_server.sessions, what="the session to close")
+    wait_until(
+        lambda: session.client.client_id not in probe_server.sessions, what="the session to close"
+    )
 
 
 def _x_d(session: LessonSession) -> np.ndarray:

@@ -32,6 +32,21 @@ def decode_frame(frame: bytes) -> list[dict[str, Any]]:
     return list(payload["messages"])
 
 
+def first_camera_message() -> messages.ViewerCameraMessage:
+    """A plausible first camera pose, as a 1200 × 800 browser canvas sends it."""
+    return messages.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0),
+        position=(1.0, -2.0, 1.5),
+        fov=1.0,
+        near=0.01,
+        far=100.0,
+        image_height=800,
+        image_width=1200,
+        look_at=(0.0, 0.0, 0.8),
+        up_direction=(0.0, 0.0, 1.0),
+    )
+
+
 class ProtocolClient:
     """One connected "tab". Use as a context manager or call :meth:`close`.
 
@@ -57,19 +72,7 @@ class ProtocolClient:
         self._thread.start()
         # viser counts a client as connected once its first camera pose arrives (a browser
         # sends one as soon as it has drawn the first frame).
-        self.send(
-            messages.ViewerCameraMessage(
-                wxyz=(1.0, 0.0, 0.0, 0.0),
-                position=(1.0, -2.0, 1.5),
-                fov=1.0,
-                near=0.01,
-                far=100.0,
-                image_height=800,
-                image_width=1200,
-                look_at=(0.0, 0.0, 0.8),
-                up_direction=(0.0, 0.0, 1.0),
-            )
-        )
+        self.send(first_camera_message())
 
     def _read(self) -> None:
         try:
