@@ -146,3 +146,27 @@ def test_address_updates_in_quick_succession_are_coalesced_into_one_trailing_upd
     assert calls[1] - calls[0] >= 0.29
     time.sleep(0.5)
     assert len(calls) == 2, "fifty calls, one trailing update"
+
+
+def test_a_tab_that_leaves_while_its_address_is_awaited_frees_the_wait_and_its_token() -> None:
+    import http
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    from lab.server.page_link import PageLinks
+
+    late: list[tuple[int, str]] = []
+    links = PageLinks(lambda client_id, query: late.append((client_id, query)))
+    token = links.ask(SimpleNamespace(client_id=7))  # type: ignore[arg-type]
+    waited: list[str | None] = []
+    waiter = threading.Thread(target=lambda: waited.append(links.wait(token, 30.0)))
+    started = time.perf_counter()
+    waiter.start()
+    time.sleep(0.2)  # (so that forget finds the wait under way, not before it)
+    links.forget(7)
+    waiter.join(5.0)
+    assert not waiter.is_alive() and time.perf_counter() - started < 5.0, "the wait ends at once"
+    assert waited == [None], "a tab that left has no address"
+    assert links.answer(f"token={token}&query=%3Flesson%3Dlqr") == http.HTTPStatus.NOT_FOUND
+    assert late == [], "and nothing is opened for it"
