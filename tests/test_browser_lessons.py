@@ -6,6 +6,7 @@ switch or use."""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -17,6 +18,7 @@ from lab.server.app import LabServer
 from lab.server.frame import report_panel_width_px
 from lab.server.panels.report_view import COMPUTING_LABEL, REPORT_IMAGE_LABEL
 from lab.server.panels.scope import SCOPE_WINDOW_S
+from lab.server.report import RenderedReport
 from lessons import LESSONS
 
 pytestmark = pytest.mark.browser
@@ -80,7 +82,7 @@ class Page:
 
     def report_width(self) -> float:
         """The report image's width [px] once the layout has settled (the same twice running)."""
-        self.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=60_000)
+        self.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=PAGE_WAIT_S * 1000)
         previous = None
         deadline = time.perf_counter() + 20.0
         while time.perf_counter() < deadline:
@@ -109,7 +111,9 @@ def session_of(server: LabServer, lesson: str) -> Any:
 
 
 def wait_for_lesson(server: LabServer, page: Page, lesson: str) -> Any:
-    page.page.get_by_text(LESSONS[lesson].title, exact=False).first.wait_for(timeout=60_000)
+    page.page.get_by_text(LESSONS[lesson].title, exact=False).first.wait_for(
+        timeout=PAGE_WAIT_S * 1000
+    )
     wait_until(lambda: session_of(server, lesson) is not None, PAGE_WAIT_S, f"the {lesson} session")
     session = session_of(server, lesson)
     wait_until(lambda: session.stats.reports >= 1, 60, f"{lesson}'s first report")
@@ -210,15 +214,26 @@ def test_a_report_on_its_way_is_marked_until_it_lands_and_the_default_sweep_runs
     wait_for_lesson(server, page, "pid_terms")
     page.pick_lesson(LESSONS["pid_terms"].title, LESSONS["lqr"].title)
     session = wait_for_lesson(server, page, "lqr")
-    page.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=60_000)
+    page.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=PAGE_WAIT_S * 1000)
     reports = session.stats.reports
+    # A report can land before a page busy with software WebGL draws the sign: hold the
+    # report until the browser has shown it, so the test sees the sign however slow the page.
+    sign_seen = threading.Event()
+    show = session.tab.report.show
+
+    def show_once_the_sign_is_seen(report: RenderedReport) -> None:
+        sign_seen.wait(PAGE_WAIT_S)
+        show(report)
+
+    session.tab.report.show = show_once_the_sign_is_seen  # type: ignore[method-assign]
     box = page.number_box("log10 Q_angle")
     box.select_text()
     box.press_sequentially("1.5", delay=80)
-    page.page.get_by_text(COMPUTING_LABEL[:20]).first.wait_for(timeout=90_000)
+    page.page.get_by_text(COMPUTING_LABEL[:20]).first.wait_for(timeout=PAGE_WAIT_S * 1000)
+    sign_seen.set()
     wait_until(lambda: session.params.log10_q_angle == 1.5, PAGE_WAIT_S, "log10 Q_angle = 1.5")
     wait_until(lambda: session.stats.reports > reports, 60, "the new report")
-    page.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=30_000)
+    page.page.get_by_text(REPORT_IMAGE_LABEL[:20]).first.wait_for(timeout=PAGE_WAIT_S * 1000)
     page.page.get_by_role("tab", name="Sweep").click(timeout=CLICK_TIMEOUT_MS)
     page.page.get_by_role("button", name="Run sweep").click(timeout=CLICK_TIMEOUT_MS)
     page.page.get_by_text("Done:", exact=False).first.wait_for(timeout=180_000)
