@@ -64,7 +64,7 @@ from lab.parameters import slider, toggle
 from lab.plots.step_response import draw_step_response
 from lab.sim.disturbances import Disturbance, PayloadChange, Push, TorqueStep
 from lab.sim.divergence import DivergenceLimits
-from lab.sim.reference import StepReference
+from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 
 #: The reference steps from the start angle to the target at this time [s], so that the
@@ -309,7 +309,7 @@ def apply_params(simulation: Simulation, params: Params) -> None:
     simulation.config = dataclasses.replace(config_of(params), disturbances=pushes + steady)
     target = np.array([params.target_rad])
     reference = simulation.reference
-    if not np.array_equal(reference.final_rad, target):
+    if not is_step_to(reference, target):
         now = simulation.time_s
         simulation.reference = StepReference(reference.position_rad(now), target, now)
 

@@ -3,7 +3,7 @@
 from lab.sim.assets import asset_path, load_model
 from lab.sim.disturbances import Disturbance, PayloadChange, Push, SiteForce, TorqueStep
 from lab.sim.divergence import Divergence, DivergenceLimits
-from lab.sim.reference import StepReference
+from lab.sim.reference import Reference, StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lab.sim.trace import Trace
 
@@ -12,6 +12,7 @@ __all__ = [
     "Divergence",
     "DivergenceLimits",
     "PayloadChange",
+    "Reference",
     "Push",
     "Simulation",
     "SimulationConfig",

@@ -3,8 +3,28 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
+
+
+class Reference(Protocol):
+    """What a simulation asks of a reference each control period (a step, a trajectory).
+
+    Every method returns an array of shape (n,) for n joints; a caller must not modify it.
+    """
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        """q_ref(t) [rad]."""
+        ...
+
+    def velocity_rad_s(self, t_s: float) -> np.ndarray:
+        """q̇_ref(t) [rad/s]."""
+        ...
+
+    def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
+        """q̈_ref(t) [rad/s²] (a feed-forward controller's q̈_d)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -38,3 +58,15 @@ class StepReference:
     def velocity_rad_s(self, t_s: float) -> np.ndarray:
         """q̇_ref(t) [rad/s]: zero (the impulse at the step is not fed forward)."""
         return self._zero_velocity
+
+    def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
+        """q̈_ref(t) [rad/s²]: zero (the step's impulse is not fed forward either)."""
+        return self._zero_velocity
+
+
+def is_step_to(reference: Reference, target_rad: np.ndarray) -> bool:
+    """Whether ``reference`` is a step that ends at ``target_rad`` (a trajectory never is: a
+    lesson re-stepping its reference from where it is then starts a new step)."""
+    return isinstance(reference, StepReference) and bool(
+        np.array_equal(reference.final_rad, target_rad)
+    )

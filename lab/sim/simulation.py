@@ -39,7 +39,7 @@ from lab.sim.divergence import Divergence, DivergenceLimits, check_state
 from lab.sim.external_forces import ExternalForces
 from lab.sim.mujoco_logging import quiet_mujoco_logging
 from lab.sim.noise import BlockNoise
-from lab.sim.reference import StepReference
+from lab.sim.reference import Reference
 from lab.sim.trace import Trace, TraceRecorder
 
 ProgressCallback = Callable[[float], None]
@@ -128,7 +128,7 @@ class Simulation:
         self,
         model: mujoco.MjModel,
         controller: Controller,
-        reference: StepReference,
+        reference: Reference,
         config: SimulationConfig | None = None,
         initial_q_rad: np.ndarray | float | None = None,
         initial_tau_nm: np.ndarray | float | None = None,

@@ -86,7 +86,7 @@ from lab.lesson import (
     Challenge,
     Lesson,
 )
-from lab.sim.reference import StepReference
+from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import Simulation
 from lessons.frequency_response.experiments import EXPERIMENTS
 from lessons.frequency_response.model import (
@@ -140,7 +140,7 @@ def apply_params(simulation: Simulation, params: Params) -> None:
         measurement_delay_s=params.measurement_delay_s,
     )
     target = np.array([params.operating_angle_rad + params.step_rad])
-    if not np.array_equal(simulation.reference.final_rad, target):
+    if not is_step_to(simulation.reference, target):
         now = simulation.time_s
         simulation.reference = StepReference(simulation.reference.position_rad(now), target, now)
 

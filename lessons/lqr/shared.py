@@ -23,7 +23,7 @@ from lab.plots.pole_map import draw_pole_map
 from lab.sim.assets import load_model
 from lab.sim.disturbances import Push
 from lab.sim.divergence import DivergenceLimits
-from lab.sim.reference import StepReference
+from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import Simulation, SimulationConfig
 from lab.sim.trace import Trace
 from lab.state_feedback_design import LqrDesign, lqr, reference_gain
@@ -125,7 +125,7 @@ def design_report(design: Design) -> DesignReport:
 def _retarget(simulation: Simulation, target: FloatArray) -> None:
     """Step the reference from where it is now to ``target`` (nothing if it is there)."""
     reference = simulation.reference
-    if not np.array_equal(reference.final_rad, target):
+    if not is_step_to(reference, target):
         now = simulation.time_s
         simulation.reference = StepReference(reference.position_rad(now), target, now)
 
@@ -141,7 +141,7 @@ def apply_design(
     old = simulation.controller
     assert isinstance(old, StateFeedback), "this lesson's controller is state feedback"
     base = np.array(design.plant.q0)
-    at_base = np.array_equal(simulation.reference.final_rad, old.q0)
+    at_base = is_step_to(simulation.reference, old.q0)
     simulation.controller = design.controller(simulation.dt_s)
     simulation.config = config
     simulation.initial_q_rad = base.copy()

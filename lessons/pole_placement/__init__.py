@@ -87,7 +87,7 @@ import numpy as np
 from lab.controllers.state_feedback import ObserverStateFeedback
 from lab.lesson import Challenge, Lesson
 from lab.sim.divergence import DivergenceLimits
-from lab.sim.reference import StepReference
+from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import Simulation, SimulationConfig
 from lessons.pole_placement.model import (
     MODEL_FILE,
@@ -153,7 +153,7 @@ def apply_params(simulation: Simulation, params: Params) -> None:
     simulation.initial_q_rad = np.array([params.q0_rad + params.start_offset_rad])
     ends = (np.array([params.q0_rad]), np.array([params.q0_rad + params.step_rad]))
     reference = simulation.reference
-    if not any(np.array_equal(reference.final_rad, end) for end in ends):
+    if not any(is_step_to(reference, end) for end in ends):
         now = simulation.time_s
         simulation.reference = StepReference(reference.position_rad(now), ends[1], now)
 

@@ -76,7 +76,7 @@ from matplotlib.figure import Figure
 from lab.controllers.gravity import OperatingPointPid
 from lab.controllers.pid import PidOptions
 from lab.lesson import Challenge, Lesson, LessonRun
-from lab.sim.reference import StepReference
+from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 from lab.tuning import (
     Relay,
@@ -143,7 +143,7 @@ def apply_params(simulation: Simulation, params: Params) -> None:
         simulation.config, torque_limit_nm=params.torque_limit_nm
     )
     target = np.array([params.operating_angle_rad + params.step_rad])
-    if not np.array_equal(simulation.reference.final_rad, target):
+    if not is_step_to(simulation.reference, target):
         now = simulation.time_s
         simulation.reference = StepReference(simulation.reference.position_rad(now), target, now)
 
