@@ -9,6 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -16,8 +17,9 @@ from helpers import PAGE_WAIT_S, wait_until
 
 from lab.server.app import LabServer
 from lab.server.frame import report_panel_width_px
+from lab.server.panels.downloads import CSV, PNG
 from lab.server.panels.report_view import COMPUTING_LABEL, REPORT_IMAGE_LABEL
-from lab.server.panels.scope import SCOPE_WINDOW_S
+from lab.server.panels.scope import SCOPE_REBUILD_S, SCOPE_WINDOW_S
 from lab.server.report import RenderedReport
 from lessons import LESSONS
 
@@ -37,6 +39,7 @@ SCOPE_STATE = """() => {
   return charts.map(({chart}) => ({
     x: [chart.scales.x.min, chart.scales.x.max],
     left: [chart.scales.left.min, chart.scales.left.max],
+    ticks: chart.axes.map((axis) => (axis._splits || []).length),
   }));
 }"""
 REPORT_WIDTH = """() => {
@@ -154,6 +157,11 @@ def test_every_lesson_opens_with_its_sliders_its_report_and_a_true_scope_and_no_
         (scope,) = page.page.evaluate(SCOPE_STATE)
         span = scope["left"][1] - scope["left"][0]
         assert span >= lesson.scope.left_min_span - 1e-9, f"{name}: the left axis spans {span}"
+        wait_until(
+            lambda: all(count > 0 for count in page.page.evaluate(SCOPE_STATE)[0]["ticks"]),
+            SCOPE_REBUILD_S + 20,
+            f"{name}'s scope drawing ticks on every axis",
+        )
         previous = name
     assert page.errors == [], "no console error on load, switch or use:\n" + "\n".join(page.errors)
 
@@ -238,3 +246,29 @@ def test_a_report_on_its_way_is_marked_until_it_lands_and_the_default_sweep_runs
     page.page.get_by_role("button", name="Run sweep").click(timeout=CLICK_TIMEOUT_MS)
     page.page.get_by_text("Done:", exact=False).first.wait_for(timeout=180_000)
     assert page.errors == [], "\n".join(page.errors)
+
+
+def test_both_downloads_arrive_under_their_full_file_names(browser: Any) -> None:
+    server = LabServer(LESSONS, "pole_placement", port=0)
+    page = Page(browser, server.url)
+    try:
+        session = wait_for_lesson(server, page, "pole_placement")
+        for button, name in (
+            (CSV, "pole_placement_run.csv"),
+            (PNG, "pole_placement_report.png"),
+        ):
+            with page.page.expect_download(timeout=PAGE_WAIT_S * 1000) as download:
+                page.page.get_by_role("button", name=button).first.click(timeout=CLICK_TIMEOUT_MS)
+            assert download.value.suggested_filename == name, "the name a student saves"
+            content = Path(download.value.path()).read_bytes()
+            if button == CSV:
+                header = content.decode().splitlines()[0]
+                assert header.startswith("t_s,"), f"a CSV of the run: {header[:60]!r}"
+                rows = len(content.decode().splitlines()) - 1
+                assert rows == len(session.tab.report.last.run.result.trace.t_s)
+            else:
+                assert content.startswith(b"\x89PNG"), "a PNG image"
+        assert page.errors == [], "\n".join(page.errors)
+    finally:
+        page.context.close()
+        server.stop()

@@ -1,4 +1,8 @@
-"""The downloads: the last report's run as CSV and its figure as PNG, with full file names."""
+"""The downloads: the last report's run as CSV and its figure as PNG, with full file names.
+
+Each file is saved at once under its whole name, as a browser saves any download. (viser's
+other way, a link in a notification, cuts the name short: "pid_terms_run.csv (0.3M" in a
+190 px box.)"""
 
 from __future__ import annotations
 
@@ -58,11 +62,15 @@ class DownloadsPanel:
             return
         if which == CSV:
             content = report.run.result.trace.to_csv().encode()
-            self._client.send_file_download(f"{self._lesson.name}_run.csv", content)
+            self._client.send_file_download(
+                f"{self._lesson.name}_run.csv", content, save_immediately=True
+            )
         elif which == PNG and self._flight.try_start():
             try:
                 png = self._executor.submit(render_report_png, self._lesson, report.run).result()
-                self._client.send_file_download(f"{self._lesson.name}_report.png", png)
+                self._client.send_file_download(
+                    f"{self._lesson.name}_report.png", png, save_immediately=True
+                )
             except Exception:  # a dead render process: tell the tab, keep it
                 LOGGER.exception("the report PNG could not be drawn")
                 self._client.add_notification(

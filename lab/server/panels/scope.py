@@ -29,6 +29,11 @@ SCOPE_SAMPLE_S = 0.01
 SCOPE_REFRESH_S = 0.1
 #: An axis is narrowed when its data spans less than this fraction of it.
 SHRINK_BELOW = 0.25
+#: The chart's scales are sent again at least this often [s], which makes the page build the
+#: chart anew. A uPlot chart the page builds before its panel has a width draws no ticks and no
+#: grid until its scales change (seen on about one page load in several, and once mid-run);
+#: with steady data they never would. Each send rebuilds it at the panel's width.
+SCOPE_REBUILD_S = 5.0
 
 
 def axis_range(
@@ -72,6 +77,7 @@ class ScopePanel:
         self._samples: deque[tuple[float, ...]] = deque(maxlen=int(SCOPE_WINDOW_S / SCOPE_SAMPLE_S))
         self._next_sample_t = 0.0
         self._last_refresh_s = -math.inf
+        self._last_rebuild_s = -math.inf
         self._ranges: dict[str, tuple[float, float]] = {}
         self.handle = chart
         with client.atomic():  # series and data of one length, in one message to the page
@@ -165,8 +171,9 @@ class ScopePanel:
         with self._gate.update() as is_open:
             if not is_open:
                 return False
-            if self._update_ranges(columns):
+            if self._update_ranges(columns) or now_s - self._last_rebuild_s >= SCOPE_REBUILD_S:
                 self.handle.scales = self._scales()
+                self._last_rebuild_s = now_s
             # One compact array per series on the wire (rows of the transpose are strided views).
             self.handle.data = tuple(np.ascontiguousarray(column) for column in columns)
         return True
