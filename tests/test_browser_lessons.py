@@ -248,14 +248,16 @@ def test_a_report_on_its_way_is_marked_until_it_lands_and_the_default_sweep_runs
     assert page.errors == [], "\n".join(page.errors)
 
 
-def test_both_downloads_arrive_under_their_full_file_names(browser: Any) -> None:
-    server = LabServer(LESSONS, "pole_placement", port=0)
+def test_the_downloads_keep_their_full_names_and_the_rule_comparison_fits_its_panel(
+    browser: Any,
+) -> None:
+    server = LabServer(LESSONS, "ziegler_nichols", port=0)
     page = Page(browser, server.url)
     try:
-        session = wait_for_lesson(server, page, "pole_placement")
+        session = wait_for_lesson(server, page, "ziegler_nichols")
         for button, name in (
-            (CSV, "pole_placement_run.csv"),
-            (PNG, "pole_placement_report.png"),
+            (CSV, "ziegler_nichols_run.csv"),
+            (PNG, "ziegler_nichols_report.png"),
         ):
             with page.page.expect_download(timeout=PAGE_WAIT_S * 1000) as download:
                 page.page.get_by_role("button", name=button).first.click(timeout=CLICK_TIMEOUT_MS)
@@ -268,6 +270,19 @@ def test_both_downloads_arrive_under_their_full_file_names(browser: Any) -> None
                 assert rows == len(session.tab.report.last.run.result.trace.t_s)
             else:
                 assert content.startswith(b"\x89PNG"), "a PNG image"
+        page.page.get_by_role("tab", name="Experiments").click(timeout=CLICK_TIMEOUT_MS)
+        page.page.get_by_text("Compare the rules", exact=True).first.click(timeout=CLICK_TIMEOUT_MS)
+        page.page.get_by_role("button", name="Run: Compare the rules").click(
+            timeout=CLICK_TIMEOUT_MS
+        )
+        table = page.page.locator("table", has_text="peak torque").first
+        table.wait_for(timeout=180_000)
+        width, needed, room = table.evaluate(
+            "(t) => [t.getBoundingClientRect().width, t.scrollWidth, t.parentElement.clientWidth]"
+        )
+        assert needed <= width + 1 and width <= room + 1, (
+            f"the table needs {needed} px, is {width} px wide, and its panel has {room} px"
+        )
         assert page.errors == [], "\n".join(page.errors)
     finally:
         page.context.close()
