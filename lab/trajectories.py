@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 import mujoco
 import numpy as np
@@ -294,21 +295,9 @@ class JointSpline:
 # -- task space ----------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
-class TaskPath:
-    """A site's desired path sampled on a time grid, world frame.
-
-    Attributes:
-        times_s: Grid times [s], shape (N + 1,).
-        position_m: x_d [m], shape (N + 1, 3).
-        velocity_m_s: ẋ_d [m/s], shape (N + 1, 3).
-        acceleration_m_s2: ẍ_d [m/s²], shape (N + 1, 3).
-    """
-
-    times_s: np.ndarray
-    position_m: np.ndarray
-    velocity_m_s: np.ndarray
-    acceleration_m_s2: np.ndarray
+#: A site's desired path, world frame: times t [s], shape (N,) → x_d [m], ẋ_d [m/s] and
+#: ẍ_d [m/s²], each of shape (N, 3).
+TaskPath: TypeAlias = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 class _JacobianDot:
@@ -335,13 +324,22 @@ class _JacobianDot:
 
 
 def resolve_task_path(
-    task: TaskSpace, path: TaskPath, q_guess_rad: ArrayLike, name: str = "the path"
+    task: TaskSpace,
+    path: TaskPath,
+    times_s: ArrayLike,
+    q_guess_rad: ArrayLike,
+    name: str = "the path",
 ) -> JointSpline:
-    """The joint trajectory that moves ``task``'s site along ``path`` (see the module docstring).
+    """The joint trajectory that moves ``task``'s site along ``path`` (see the module docstring),
+    solved at ``times_s`` and interpolated in between.
 
-    Grid point k + 1 is solved by inverse kinematics from the second-order prediction
-    q_k + h q̇_k + h²/2 q̈_k, so the solution stays on the branch the first point (solved from
-    ``q_guess_rad``) is on, and for a redundant arm follows the minimum-norm motion.
+    The first point is solved by inverse kinematics from ``q_guess_rad`` (which picks the
+    branch). Each next one is predicted by integrating q̇ = J⁺(q) ẋ_d(t) over the interval (one
+    classical Runge–Kutta step), then corrected onto the path by inverse kinematics. The
+    correction moves q only along J's row space, so for a redundant arm the grid follows the
+    minimum-norm motion to the integrator's O(h⁵) per step; a cruder prediction (a Taylor step
+    q + h q̇ + h²/2 q̈) leaves O(h³) null-space kinks between the grid points, which show as
+    q̇ leaving the minimum-norm solution between them by ~1e-4 of itself.
 
     Raises:
         LabError: naming ``name``, the time and the point, where the site cannot reach the path,
@@ -349,18 +347,28 @@ def resolve_task_path(
             limited joint would leave its range.
     """
     axes = list(task.axes)
+    times = _vector(times_s, "times_s")
     q = _vector(q_guess_rad, "q_guess_rad", (task.n_joints,)).copy()
+    x, xd, xdd = (values[:, axes] for values in path(times))
+    xd_middle = path((times[:-1] + times[1:]) / 2)[1][:, axes]
     jacobian_dot = _JacobianDot(task)
-    count = path.times_s.size
-    q_all, qd_all, qdd_all = (np.zeros((count, task.n_joints)) for _ in range(3))
+    q_all, qd_all, qdd_all = (np.zeros((times.size, task.n_joints)) for _ in range(3))
     identity = np.eye(task.n_joints)
-    for k in range(count):
-        t_s, x_m = float(path.times_s[k]), path.position_m[k]
+
+    def joint_velocity(q_rad: np.ndarray, velocity_m_s: np.ndarray) -> np.ndarray:
+        task.update_kinematics(q_rad)
+        jacobian = task.jacobian
+        return jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, velocity_m_s)
+
+    for k, t_s in enumerate(times.tolist()):
         if k:
-            h = t_s - float(path.times_s[k - 1])
-            q = q_all[k - 1] + h * qd_all[k - 1] + h * h / 2 * qdd_all[k - 1]
+            h, q, k1 = t_s - times[k - 1], q_all[k - 1], qd_all[k - 1]
+            k2 = joint_velocity(q + h / 2 * k1, xd_middle[k - 1])
+            k3 = joint_velocity(q + h / 2 * k2, xd_middle[k - 1])
+            k4 = joint_velocity(q + h * k3, xd[k])
+            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         try:
-            q = inverse_kinematics(task, x_m, q, max_iterations=200)
+            q = inverse_kinematics(task, x[k], q, max_iterations=200)
         except LabError as error:
             raise LabError(f"{name} is out of reach at t = {t_s:.4g} s: {error}") from None
         jacobian = task.jacobian.copy()
@@ -368,17 +376,18 @@ def resolve_task_path(
         if singular[-1] < _SINGULAR_RATIO * singular[0]:
             raise LabError(
                 f"{name} passes through a singular pose at t = {t_s:.4g} s, x = "
-                f"{np.round(x_m, 4).tolist()} m (σ_min/σ_max of J = {singular[-1] / singular[0]:.2g})"
+                f"{np.round(x[k], 4).tolist()} m on axes {task.axes} "
+                f"(σ_min/σ_max of J = {singular[-1] / singular[0]:.2g})"
             )
         gram = jacobian @ jacobian.T
-        y = np.linalg.solve(gram, path.velocity_m_s[k, axes])
+        y = np.linalg.solve(gram, xd[k])
         qd = jacobian.T @ y
         jdot = jacobian_dot.task_rows(q, qd)
-        qdd = jacobian.T @ np.linalg.solve(gram, path.acceleration_m_s2[k, axes] - jdot @ qd)
+        qdd = jacobian.T @ np.linalg.solve(gram, xdd[k] - jdot @ qd)
         null_projector = identity - jacobian.T @ np.linalg.solve(gram, jacobian)
         q_all[k], qd_all[k], qdd_all[k] = q, qd, qdd + null_projector @ (jdot.T @ y)
-    _check_joint_ranges(task.model, path.times_s, q_all, name)
-    return JointSpline(path.times_s, q_all, qd_all, qdd_all)
+    _check_joint_ranges(task.model, times, q_all, name)
+    return JointSpline(times, q_all, qd_all, qdd_all)
 
 
 def _check_joint_ranges(
@@ -531,8 +540,7 @@ class TaskSpaceCircle(JointSpline):
         times = self.start_time_s + np.arange(count + 1) * (self.duration_s / count)
         task = TaskSpace(model, site, tuple(axes))
         name = f"the circle with centre {self.centre_m.tolist()} m and radius {self.radius_m} m"
-        path = TaskPath(times, *self._circle(times))
-        spline = resolve_task_path(task, path, q_guess_rad, name)
+        spline = resolve_task_path(task, self._circle, times, q_guess_rad, name)
         super().__init__(spline.times_s, spline.q_rad, spline.qd_rad_s, spline.qdd_rad_s2)
 
     def _circle(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -563,3 +571,86 @@ class TaskSpaceCircle(JointSpline):
     def task_acceleration_m_s2(self, t_s: float) -> np.ndarray:
         """ẍ_d(t) [m/s²], world, shape (3,)."""
         return self._circle(np.array([t_s]))[2][0]
+
+
+class TaskSpaceLine(JointSpline):
+    """The joint trajectory that moves a site rest to rest along a straight line::
+
+        x_d(t) = x₀ + (x₁ − x₀) s(τ),   τ = (t − t₀) / T,   s = 10τ³ − 15τ⁴ + 6τ⁵
+
+    resolved into joint space as :class:`TaskSpaceCircle` is (inverse kinematics on a grid of
+    ``samples`` intervals, q̇ = J⁺ ẋ, quintic Hermite interpolation); before t₀ and after
+    t₀ + T it rests at the ends.
+
+    Args:
+        model: The arm (copied).
+        start_m: x₀, world [m], shape (3,).
+        end_m: x₁, world [m], shape (3,); x₁ − x₀ must lie on the task axes.
+        duration_s: T [s], > 0.
+        q_guess_rad: Where inverse kinematics starts for x₀ [rad], shape (n,).
+        site: The site that follows the line.
+        axes: The task axes (world indices).
+        start_time_s: t₀ [s].
+        samples: Grid intervals over T, ≥ 8.
+
+    Raises:
+        LabError: for a bad argument, and naming both ends if the line leaves the reach of the
+            arm, passes a singular pose, or needs a joint outside its range.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        start_m: ArrayLike,
+        end_m: ArrayLike,
+        duration_s: float,
+        q_guess_rad: ArrayLike,
+        *,
+        site: str = "ee",
+        axes: tuple[int, ...] = (0, 2),
+        start_time_s: float = 0.0,
+        samples: int = 100,
+    ) -> None:
+        self.start_m = _vector(start_m, "start_m", (3,))
+        self.end_m = _vector(end_m, "end_m", (3,))
+        self.duration_s = _positive(duration_s, "duration_s")
+        if not (isinstance(samples, int) and samples >= 8):
+            raise LabError(f"samples must be a whole number >= 8, got {samples!r}")
+        if not math.isfinite(start_time_s):
+            raise LabError(f"start_time_s must be finite, got {start_time_s!r}")
+        self.start_time_s = float(start_time_s)
+        _check_in_task_axes(
+            [self.end_m - self.start_m],
+            tuple(axes),
+            f"the line from {self.start_m.tolist()} m to {self.end_m.tolist()} m",
+        )
+        times = self.start_time_s + np.linspace(0.0, self.duration_s, samples + 1)
+        name = f"the line from {self.start_m.tolist()} m to {self.end_m.tolist()} m"
+        task = TaskSpace(model, site, tuple(axes))
+        spline = resolve_task_path(task, self._line, times, q_guess_rad, name)
+        super().__init__(spline.times_s, spline.q_rad, spline.qd_rad_s, spline.qdd_rad_s2)
+
+    def _line(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, ẋ_d, ẍ_d [m, m/s, m/s²] at times t, each of shape (len(t), 3)."""
+        period = self.duration_s
+        tau = np.clip((np.asarray(t_s, dtype=float) - self.start_time_s) / period, 0.0, 1.0)
+        s, ds, _ = _blend(tau)
+        dds = 60 * tau * (1 - tau) * (1 - 2 * tau)
+        delta = self.end_m - self.start_m
+        return (
+            self.start_m + np.outer(s, delta),
+            np.outer(ds / period, delta),
+            np.outer(dds / period**2, delta),
+        )
+
+    def task_position_m(self, t_s: float) -> np.ndarray:
+        """x_d(t), the point on the line [m], world, shape (3,)."""
+        return self._line(np.array([t_s]))[0][0]
+
+    def task_velocity_m_s(self, t_s: float) -> np.ndarray:
+        """ẋ_d(t) [m/s], world, shape (3,)."""
+        return self._line(np.array([t_s]))[1][0]
+
+    def task_acceleration_m_s2(self, t_s: float) -> np.ndarray:
+        """ẍ_d(t) [m/s²], world, shape (3,)."""
+        return self._line(np.array([t_s]))[2][0]
