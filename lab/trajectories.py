@@ -414,32 +414,37 @@ def _check_in_task_axes(directions: Sequence[np.ndarray], axes: tuple[int, ...],
         raise LabError(f"{what} leaves the task axes {axes}: it would not be tracked on axes {off}")
 
 
-def _blend(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The quintic blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵, its derivative ds/dτ and integral ∫₀^τ s."""
-    s = tau**3 * (10 + tau * (-15 + 6 * tau))
-    return s, 30 * (tau * (1 - tau)) ** 2, tau**4 * (2.5 + tau * (-3 + tau))
+def _blend(tau: float) -> tuple[float, float, float, float]:
+    """The quintic blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ at τ clamped to [0, 1], its derivative
+    ds/dτ, second derivative d²s/dτ² and integral ∫₀^τ s."""
+    tau = 0.0 if tau < 0.0 else (1.0 if tau > 1.0 else tau)
+    return (
+        tau**3 * (10 + tau * (-15 + 6 * tau)),
+        30 * (tau * (1 - tau)) ** 2,
+        60 * tau * (1 - tau) * (1 - 2 * tau),
+        tau**4 * (2.5 + tau * (-3 + tau)),
+    )
 
 
 def _circle_angle(
-    t_s: np.ndarray, period_s: float, revolutions: int, smooth: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """θ, θ̇, θ̈ of :class:`TaskSpaceCircle`'s time law at times t ≥ 0 after its start."""
+    t_s: float, period_s: float, revolutions: int, smooth: bool
+) -> tuple[float, float, float]:
+    """θ, θ̇, θ̈ of :class:`TaskSpaceCircle`'s time law at t [s] after its start."""
     omega = 2 * math.pi / period_s
     if not smooth:
-        t = np.clip(t_s, 0.0, revolutions * period_s)
-        moving = (t_s >= 0) & (t_s <= revolutions * period_s)
-        return omega * t, np.where(moving, omega, 0.0), np.zeros_like(t)
+        end_s = revolutions * period_s
+        if t_s < 0.0 or t_s > end_s:
+            return (0.0 if t_s < 0.0 else omega * end_s), 0.0, 0.0
+        return omega * t_s, omega, 0.0
     ramp = 2 * period_s  # one revolution at a speed blended from 0 to ω takes two periods
     cruise_end = ramp + (revolutions - 2) * period_s
-    up = np.clip(t_s, 0.0, ramp) / ramp
-    down = np.clip(t_s - cruise_end, 0.0, ramp) / ramp
-    cruise = np.clip(t_s - ramp, 0.0, cruise_end - ramp)
-    s_up, ds_up, integral_up = _blend(up)
-    s_down, ds_down, integral_down = _blend(down)
+    down = (t_s - cruise_end) / ramp
+    s_up, ds_up, _, integral_up = _blend(t_s / ramp)
+    s_down, ds_down, _, integral_down = _blend(down)
+    cruise = min(max(t_s - ramp, 0.0), cruise_end - ramp)
+    down = min(max(down, 0.0), 1.0)
     angle = omega * (ramp * integral_up + cruise + ramp * (down - integral_down))
-    speed = omega * (s_up - s_down)
-    acceleration = omega / ramp * (ds_up - ds_down)
-    return angle, speed, acceleration
+    return angle, omega * (s_up - s_down), omega / ramp * (ds_up - ds_down)
 
 
 class TaskSpaceCircle(JointSpline):
@@ -543,14 +548,13 @@ class TaskSpaceCircle(JointSpline):
         spline = resolve_task_path(task, self._circle, times, q_guess_rad, name)
         super().__init__(spline.times_s, spline.q_rad, spline.qd_rad_s, spline.qdd_rad_s2)
 
+    def angle_rad(self, t_s: float) -> tuple[float, float, float]:
+        """The time law: θ(t) [rad], θ̇(t) [rad/s], θ̈(t) [rad/s²]."""
+        return _circle_angle(t_s - self.start_time_s, self.period_s, self.revolutions, self.smooth)
+
     def _circle(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_d, ẋ_d, ẍ_d [m, m/s, m/s²] at times t, each of shape (len(t), 3)."""
-        theta, speed, acceleration = _circle_angle(
-            np.asarray(t_s, dtype=float) - self.start_time_s,
-            self.period_s,
-            self.revolutions,
-            self.smooth,
-        )
+        theta, speed, acceleration = np.array([self.angle_rad(t) for t in t_s.tolist()]).T
         radial = np.outer(np.cos(theta), self.axis_u) + np.outer(np.sin(theta), self.axis_v)
         tangent = np.outer(-np.sin(theta), self.axis_u) + np.outer(np.cos(theta), self.axis_v)
         r = self.radius_m
@@ -560,17 +564,26 @@ class TaskSpaceCircle(JointSpline):
             r * (acceleration[:, None] * tangent - (speed**2)[:, None] * radial),
         )
 
+    def _frame(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
+        """The unit radial and tangent vectors at θ, world, shape (3,) each."""
+        cos, sin = math.cos(theta), math.sin(theta)
+        return cos * self.axis_u + sin * self.axis_v, cos * self.axis_v - sin * self.axis_u
+
     def task_position_m(self, t_s: float) -> np.ndarray:
         """x_d(t), the point on the circle [m], world, shape (3,)."""
-        return self._circle(np.array([t_s]))[0][0]
+        radial, _ = self._frame(self.angle_rad(t_s)[0])
+        return self.centre_m + self.radius_m * radial
 
     def task_velocity_m_s(self, t_s: float) -> np.ndarray:
         """ẋ_d(t) [m/s], world, shape (3,)."""
-        return self._circle(np.array([t_s]))[1][0]
+        theta, speed, _ = self.angle_rad(t_s)
+        return (self.radius_m * speed) * self._frame(theta)[1]
 
     def task_acceleration_m_s2(self, t_s: float) -> np.ndarray:
-        """ẍ_d(t) [m/s²], world, shape (3,)."""
-        return self._circle(np.array([t_s]))[2][0]
+        """ẍ_d(t) [m/s²], world, shape (3,): tangential r θ̈ plus centripetal r θ̇²."""
+        theta, speed, acceleration = self.angle_rad(t_s)
+        radial, tangent = self._frame(theta)
+        return self.radius_m * (acceleration * tangent - speed * speed * radial)
 
 
 class TaskSpaceLine(JointSpline):
@@ -630,27 +643,26 @@ class TaskSpaceLine(JointSpline):
         spline = resolve_task_path(task, self._line, times, q_guess_rad, name)
         super().__init__(spline.times_s, spline.q_rad, spline.qd_rad_s, spline.qdd_rad_s2)
 
+    def _profile(self, t_s: float) -> tuple[float, float, float]:
+        """s, ṡ [1/s], s̈ [1/s²] of the quintic time law at t."""
+        period = self.duration_s
+        s, ds, dds, _ = _blend((t_s - self.start_time_s) / period)
+        return s, ds / period, dds / period**2
+
     def _line(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_d, ẋ_d, ẍ_d [m, m/s, m/s²] at times t, each of shape (len(t), 3)."""
-        period = self.duration_s
-        tau = np.clip((np.asarray(t_s, dtype=float) - self.start_time_s) / period, 0.0, 1.0)
-        s, ds, _ = _blend(tau)
-        dds = 60 * tau * (1 - tau) * (1 - 2 * tau)
+        s, ds, dds = np.array([self._profile(t) for t in t_s.tolist()]).T
         delta = self.end_m - self.start_m
-        return (
-            self.start_m + np.outer(s, delta),
-            np.outer(ds / period, delta),
-            np.outer(dds / period**2, delta),
-        )
+        return self.start_m + np.outer(s, delta), np.outer(ds, delta), np.outer(dds, delta)
 
     def task_position_m(self, t_s: float) -> np.ndarray:
         """x_d(t), the point on the line [m], world, shape (3,)."""
-        return self._line(np.array([t_s]))[0][0]
+        return self.start_m + self._profile(t_s)[0] * (self.end_m - self.start_m)
 
     def task_velocity_m_s(self, t_s: float) -> np.ndarray:
         """ẋ_d(t) [m/s], world, shape (3,)."""
-        return self._line(np.array([t_s]))[1][0]
+        return self._profile(t_s)[1] * (self.end_m - self.start_m)
 
     def task_acceleration_m_s2(self, t_s: float) -> np.ndarray:
         """ẍ_d(t) [m/s²], world, shape (3,)."""
-        return self._line(np.array([t_s]))[2][0]
+        return self._profile(t_s)[2] * (self.end_m - self.start_m)

@@ -42,23 +42,27 @@ def central_difference(function: Callable[[float], np.ndarray], t_s: float) -> n
     return (function(t_s + EPSILON_S) - function(t_s - EPSILON_S)) / (2 * EPSILON_S)
 
 
-def tool_position_m(model: mujoco.MjModel, q_rad: np.ndarray, site: str = "ee") -> np.ndarray:
-    """MuJoCo's forward kinematics of a site on a fresh MjData, world [m], shape (3,)."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = q_rad
-    mujoco.mj_kinematics(model, data)
-    return data.site_xpos[model.site(site).id].copy()
+class ForwardKinematics:
+    """MuJoCo's forward kinematics of site "ee", on the test's own MjData (not the
+    trajectory's): set qpos, ``mj_kinematics``, read ``site_xpos`` (and ``mj_jacSite``)."""
 
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model, self.data = model, mujoco.MjData(model)
+        self.site = model.site("ee").id
 
-def site_jacobian(model: mujoco.MjModel, q_rad: np.ndarray, site: str = "ee") -> np.ndarray:
-    """MuJoCo's translational Jacobian of a site on a fresh MjData, shape (3, n)."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = q_rad
-    mujoco.mj_kinematics(model, data)
-    mujoco.mj_comPos(model, data)
-    jacobian = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jacobian, None, model.site(site).id)
-    return jacobian
+    def position_m(self, q_rad: np.ndarray) -> np.ndarray:
+        """The site's position, world [m], shape (3,)."""
+        self.data.qpos[:] = q_rad
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.site_xpos[self.site].copy()
+
+    def jacobian(self, q_rad: np.ndarray) -> np.ndarray:
+        """The site's translational Jacobian [m/rad], shape (3, n)."""
+        self.position_m(q_rad)
+        mujoco.mj_comPos(self.model, self.data)
+        jacobian = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacobian, None, self.site)
+        return jacobian
 
 
 @pytest.fixture(scope="module")
@@ -341,11 +345,11 @@ def test_the_joint_trajectory_puts_the_tool_on_the_circle_between_grid_points(
     name: str, request: pytest.FixtureRequest, arm2: mujoco.MjModel, arm7: mujoco.MjModel
 ) -> None:
     circle: TaskSpaceCircle = request.getfixturevalue(name)
-    model = arm2 if circle.n_joints == 2 else arm7
+    fk = ForwardKinematics(arm2 if circle.n_joints == 2 else arm7)
     rows = task_rows(circle)
     worst_m = 0.0
     for t_s in sample_times(circle):
-        tool = tool_position_m(model, circle.position_rad(t_s))
+        tool = fk.position_m(circle.position_rad(t_s))
         worst_m = max(worst_m, float(np.abs(tool - circle.task_position_m(t_s))[rows].max()))
     assert worst_m < ON_PATH_M, f"the tool leaves the circle by {worst_m:.3g} m"
 
@@ -355,17 +359,15 @@ def test_the_joint_velocity_moves_the_tool_at_the_circles_velocity(
     name: str, request: pytest.FixtureRequest, arm2: mujoco.MjModel, arm7: mujoco.MjModel
 ) -> None:
     circle: TaskSpaceCircle = request.getfixturevalue(name)
-    model = arm2 if circle.n_joints == 2 else arm7
+    fk = ForwardKinematics(arm2 if circle.n_joints == 2 else arm7)
     rows = task_rows(circle)
     for t_s in sample_times(circle, 60):
         q, qd = circle.position_rad(t_s), circle.velocity_rad_s(t_s)
         expected = circle.task_velocity_m_s(t_s)[rows]
         np.testing.assert_allclose(
-            (site_jacobian(model, q) @ qd)[rows], expected, atol=1e-8, err_msg=f"J q̇ at {t_s} s"
+            (fk.jacobian(q) @ qd)[rows], expected, atol=1e-8, err_msg=f"J q̇ at {t_s} s"
         )
-        tool_velocity = central_difference(
-            lambda t: tool_position_m(model, circle.position_rad(t)), t_s
-        )
+        tool_velocity = central_difference(lambda t: fk.position_m(circle.position_rad(t)), t_s)
         np.testing.assert_allclose(
             tool_velocity[rows], expected, atol=1e-6, err_msg=f"d/dt FK(q(t)) at {t_s} s"
         )
@@ -376,10 +378,10 @@ def test_the_joint_trajectory_accelerates_the_tool_as_the_circle_does(
     name: str, request: pytest.FixtureRequest, arm2: mujoco.MjModel, arm7: mujoco.MjModel
 ) -> None:
     circle: TaskSpaceCircle = request.getfixturevalue(name)
-    model = arm2 if circle.n_joints == 2 else arm7
+    fk = ForwardKinematics(arm2 if circle.n_joints == 2 else arm7)
     rows, step_s = task_rows(circle), 1e-3
     for t_s in sample_times(circle, 30):
-        tool = [tool_position_m(model, circle.position_rad(t_s + k * step_s)) for k in (-1, 0, 1)]
+        tool = [fk.position_m(circle.position_rad(t_s + k * step_s)) for k in (-1, 0, 1)]
         tool_acceleration = (tool[0] - 2 * tool[1] + tool[2]) / step_s**2
         np.testing.assert_allclose(
             tool_acceleration[rows],
@@ -413,10 +415,40 @@ def test_the_redundant_arms_joint_velocity_is_the_minimum_norm_one(
     arm7_circle: TaskSpaceCircle, arm7: mujoco.MjModel
 ) -> None:
     for t_s in sample_times(arm7_circle, 20)[::-1]:
-        jacobian = site_jacobian(arm7, arm7_circle.position_rad(t_s))
+        jacobian = ForwardKinematics(arm7).jacobian(arm7_circle.position_rad(t_s))
         qd = arm7_circle.velocity_rad_s(t_s)
         # Minimum norm ⇔ q̇ has no component in J's null space: q̇ = J⁺ J q̇.
         np.testing.assert_allclose(np.linalg.pinv(jacobian) @ jacobian @ qd, qd, atol=1e-7)
+
+
+def test_the_redundant_arms_joint_acceleration_needs_its_null_space_term(
+    arm7_circle: TaskSpaceCircle, arm7: mujoco.MjModel
+) -> None:
+    """q̈ = J⁺(ẍ − J̇q̇) gives the tool the right acceleration but is not d/dt (J⁺ ẋ) on a
+    redundant arm: the trajectory's q̈ adds (I − J⁺J) J̇ᵀ (JJᵀ)⁻¹ ẋ, and so differentiates q̇."""
+    circle, site = arm7_circle, arm7.site("ee").id
+    data = mujoco.MjData(arm7)
+    jacobian, jacobian_dot = np.zeros((3, 7)), np.zeros((3, 7))
+    textbook_error = 0.0
+    for t_s in sample_times(circle, 20):
+        data.qpos[:], data.qvel[:] = circle.position_rad(t_s), circle.velocity_rad_s(t_s)
+        mujoco.mj_kinematics(arm7, data)
+        mujoco.mj_comPos(arm7, data)
+        mujoco.mj_comVel(arm7, data)
+        mujoco.mj_jacSite(arm7, data, jacobian, None, site)
+        mujoco.mj_jacDot(
+            arm7, data, jacobian_dot, None, data.site_xpos[site], arm7.site_bodyid[site]
+        )
+        rhs = circle.task_acceleration_m_s2(t_s) - jacobian_dot @ data.qvel
+        textbook = np.linalg.pinv(jacobian) @ rhs
+        derivative = central_difference(circle.velocity_rad_s, t_s)
+        textbook_error = max(textbook_error, float(np.abs(textbook - derivative).max()))
+        np.testing.assert_allclose(
+            jacobian @ circle.acceleration_rad_s2(t_s), rhs, atol=1e-6, err_msg="J q̈ = ẍ − J̇q̇"
+        )
+    assert textbook_error > 1e-3, (
+        f"J⁺(ẍ − J̇q̇) should miss d/dt q̇ by its null-space term, but only by {textbook_error:.2g}"
+    )
 
 
 def test_the_smooth_circle_starts_and_stops_at_rest_and_cruises_at_two_pi_r_over_the_period(
@@ -468,6 +500,44 @@ def test_a_circle_out_of_the_planar_arms_plane_is_refused(arm2: mujoco.MjModel) 
         TaskSpaceCircle(arm2, ARM2_CENTRE_M, 0.1, PERIOD_S, ARM2_GUESS_RAD, normal=(0, 0, 1))
 
 
+def planar_arm(upper_m: float, lower_m: float, elbow_range: str = "") -> mujoco.MjModel:
+    """A two-link arm like arm2 (shoulder at z = 1.2 m, hinges about −y, site "ee" at the tip)
+    with the given link lengths and, if given, a limited elbow."""
+    limit = f' range="{elbow_range}"' if elbow_range else ""
+    return mujoco.MjModel.from_xml_string(f"""
+<mujoco>
+  <worldbody>
+    <body pos="0 0 1.2">
+      <joint name="shoulder" axis="0 -1 0"/>
+      <inertial pos="0 0 -0.2" mass="2" diaginertia="0.04 0.04 0.002"/>
+      <body pos="0 0 -{upper_m}">
+        <joint name="elbow" axis="0 -1 0"{limit}/>
+        <inertial pos="0 0 -0.2" mass="1.5" diaginertia="0.02 0.02 0.001"/>
+        <site name="ee" pos="0 0 -{lower_m}"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>""")
+
+
+def test_a_circle_through_a_singular_pose_is_refused_naming_where() -> None:
+    # Equal links fold the tip onto the shoulder, where the shoulder joint cannot move it (J
+    # has rank 1). This circle passes through the shoulder at θ = π, half a period in.
+    model = planar_arm(0.4, 0.4)
+    expected = "passes through a singular pose at t = 2 s, x = [0.0, 1.2] m"
+    with pytest.raises(LabError, match=re.escape(expected)):
+        TaskSpaceCircle(
+            model, (0.2, 0.0, 1.2), 0.2, PERIOD_S, (1.2, 1.0), smooth=False, revolutions=1
+        )
+
+
+def test_a_circle_needing_a_joint_beyond_its_range_is_refused_naming_the_joint() -> None:
+    model = planar_arm(0.5, 0.4, elbow_range="-1 1")
+    # Its inner side passes 0.39 m from the shoulder, where the elbow must bend 2.0 rad.
+    with pytest.raises(LabError, match=re.escape("needs joint 'elbow' at")):
+        TaskSpaceCircle(model, ARM2_CENTRE_M, ARM2_RADIUS_M, PERIOD_S, (0.6, 0.9))
+
+
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
@@ -506,8 +576,9 @@ def test_the_line_puts_the_tool_on_the_segment_rest_to_rest(
     arm2_line: TaskSpaceLine, arm2: mujoco.MjModel
 ) -> None:
     start, end = np.array(LINE_START_M), np.array(LINE_END_M)
+    fk = ForwardKinematics(arm2)
     for t_s in sample_times(arm2_line, 100):
-        tool = tool_position_m(arm2, arm2_line.position_rad(t_s))
+        tool = fk.position_m(arm2_line.position_rad(t_s))
         tau = (t_s - 0.2) / 1.5
         expected = start + (end - start) * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
         np.testing.assert_allclose(tool, expected, atol=ON_PATH_M, err_msg=f"t = {t_s} s")
@@ -520,7 +591,7 @@ def test_the_line_puts_the_tool_on_the_segment_rest_to_rest(
     for t_s in (0.0, 0.2, 1.7, 3.0):
         np.testing.assert_allclose(arm2_line.velocity_rad_s(t_s), 0.0, atol=1e-12)
         np.testing.assert_allclose(arm2_line.acceleration_rad_s2(t_s), 0.0, atol=1e-12)
-    np.testing.assert_allclose(tool_position_m(arm2, arm2_line.position_rad(5.0)), end, atol=1e-9)
+    np.testing.assert_allclose(fk.position_m(arm2_line.position_rad(5.0)), end, atol=1e-9)
 
 
 def test_a_line_out_of_reach_is_refused_naming_its_ends(arm2: mujoco.MjModel) -> None:
