@@ -1,0 +1,106 @@
+"""A piecewise quintic Hermite joint trajectory through knots of position, velocity and
+acceleration."""
+
+from __future__ import annotations
+
+import bisect
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from lab.errors import LabError
+from lab.trajectories.checks import finite_array
+
+
+class JointSpline:
+    """The piecewise quintic Hermite polynomial through knots (t_k, q_k, q̇_k, q̈_k).
+
+    On each interval [t_k, t_k+1], h = t_k+1 − t_k, it is the one quintic in s = (t − t_k)/h
+    matching q, q̇, q̈ at both knots, so q, q̇ and q̈ are continuous and the velocity is exactly
+    the derivative of the position. It interpolates a smooth q(t) with an error of order
+    h⁶ max|q⁽⁶⁾| / 46080. Before the first knot it holds q_0 at rest, after the last q_N (at
+    rest: give q̇ = q̈ = 0 at the end knots for a reference without a jump).
+
+    Args:
+        times_s: Knot times [s], shape (N + 1,), increasing.
+        q_rad: Positions [rad], shape (N + 1, n).
+        qd_rad_s: Velocities [rad/s], shape (N + 1, n).
+        qdd_rad_s2: Accelerations [rad/s²], shape (N + 1, n).
+    """
+
+    def __init__(
+        self, times_s: ArrayLike, q_rad: ArrayLike, qd_rad_s: ArrayLike, qdd_rad_s2: ArrayLike
+    ) -> None:
+        times = finite_array(times_s, "times_s")
+        if times.ndim != 1 or times.size < 2 or not np.all(np.diff(times) > 0):
+            raise LabError(f"times_s must be at least two increasing times, got {times}")
+        q = finite_array(q_rad, "q_rad")
+        if q.ndim != 2 or q.shape[0] != times.size:
+            raise LabError(f"q_rad must have shape ({times.size}, n), got {q.shape}")
+        qd = finite_array(qd_rad_s, "qd_rad_s", q.shape)
+        qdd = finite_array(qdd_rad_s2, "qdd_rad_s2", q.shape)
+        h = np.diff(times)[:, None]
+        p0, p1 = q[:-1], q[1:]
+        v0, v1 = qd[:-1] * h, qd[1:] * h
+        a0, a1 = qdd[:-1] * h**2, qdd[1:] * h**2
+        dp = p1 - p0
+        # Monomial coefficients in s of each interval's quintic, shape (N, 6, n).
+        c = np.stack(
+            [
+                p0,
+                v0,
+                a0 / 2,
+                10 * dp - 6 * v0 - 4 * v1 - (3 * a0 - a1) / 2,
+                -15 * dp + 8 * v0 + 7 * v1 + (3 * a0 - 2 * a1) / 2,
+                6 * dp - 3 * (v0 + v1) - (a0 - a1) / 2,
+            ],
+            axis=1,
+        )
+        h3 = h[:, :, None]
+        self._position = c
+        self._velocity = c[:, 1:] * np.arange(1, 6)[None, :, None] / h3
+        self._acceleration = c[:, 2:] * np.array([2, 6, 12, 20])[None, :, None] / h3**2
+        self._times = times.tolist()
+        self._h = h[:, 0].tolist()
+        self.times_s, self.q_rad, self.qd_rad_s, self.qdd_rad_s2 = times, q, qd, qdd
+        self._first, self._last = q[0], q[-1]
+        self._zero = np.zeros(q.shape[1])
+        self._zero.flags.writeable = False
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.q_rad.shape[1])
+
+    def _where(self, t_s: float) -> tuple[int, float]:
+        """The interval k holding t and s = (t − t_k)/h in [0, 1]; k = −1 before the first knot,
+        N after the last."""
+        times = self._times
+        if t_s < times[0]:
+            return -1, 0.0
+        if t_s > times[-1]:
+            return len(times) - 1, 0.0
+        k = min(bisect.bisect_right(times, t_s) - 1, len(self._h) - 1)
+        return k, (t_s - times[k]) / self._h[k]
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        """q(t) [rad], shape (n,)."""
+        k, s = self._where(t_s)
+        if k < 0:
+            return self._first
+        if k >= len(self._h):
+            return self._last
+        return np.array([1.0, s, s * s, s**3, s**4, s**5]) @ self._position[k]
+
+    def velocity_rad_s(self, t_s: float) -> np.ndarray:
+        """q̇(t) [rad/s], shape (n,)."""
+        k, s = self._where(t_s)
+        if k < 0 or k >= len(self._h):
+            return self._zero
+        return np.array([1.0, s, s * s, s**3, s**4]) @ self._velocity[k]
+
+    def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
+        """q̈(t) [rad/s²], shape (n,)."""
+        k, s = self._where(t_s)
+        if k < 0 or k >= len(self._h):
+            return self._zero
+        return np.array([1.0, s, s * s, s**3]) @ self._acceleration[k]
