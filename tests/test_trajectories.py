@@ -253,9 +253,9 @@ def test_sines_without_phases_start_at_their_centre() -> None:
         ({"phases_rad": np.zeros((2, 2))}, "phases_rad must have shape (3, 2), got (2, 2)"),
         (
             {"frequencies_hz": np.array([0.5, 0.0])},
-            "frequencies_hz must be a (K,) array of values > 0, got [0.5 0. ]",
+            "frequencies_hz must be a (K,) array of values > 0, got [0.5, 0.0]",
         ),
-        ({"frequencies_hz": np.array([0.5, -2.0])}, "got [ 0.5 -2. ]"),
+        ({"frequencies_hz": np.array([0.5, -2.0])}, "got [0.5, -2.0]"),
         (
             {"centre_rad": np.array([0.0, math.inf, 0.0])},
             "centre_rad must be finite, got [0.0, inf, 0.0]",
@@ -352,6 +352,28 @@ def test_the_joint_trajectory_puts_the_tool_on_the_circle_between_grid_points(
         tool = fk.position_m(circle.position_rad(t_s))
         worst_m = max(worst_m, float(np.abs(tool - circle.task_position_m(t_s))[rows].max()))
     assert worst_m < ON_PATH_M, f"the tool leaves the circle by {worst_m:.3g} m"
+
+
+def closed_form_arm2_ik(x_m: float, z_m: float, elbow_sign: float) -> np.ndarray:
+    """arm2's two solutions by the law of cosines (links 0.5 m and 0.4 m, shoulder at z =
+    1.2 m, from assets/arm2.xml's header); ``elbow_sign`` picks the sign of q2."""
+    upper, lower, dx, dz = 0.5, 0.4, x_m, 1.2 - z_m
+    q2 = elbow_sign * math.acos((dx * dx + dz * dz - upper**2 - lower**2) / (2 * upper * lower))
+    q1 = math.atan2(dx, dz) - math.atan2(lower * math.sin(q2), upper + lower * math.cos(q2))
+    return np.array([q1, q2])
+
+
+@pytest.mark.parametrize("elbow_sign", [1.0, -1.0])
+def test_the_planar_arm_stays_on_the_elbow_branch_of_its_guess(
+    arm2: mujoco.MjModel, elbow_sign: float
+) -> None:
+    guess = (0.3, 1.2) if elbow_sign > 0 else (1.5, -1.2)
+    circle = TaskSpaceCircle(arm2, ARM2_CENTRE_M, ARM2_RADIUS_M, PERIOD_S, guess)
+    for t_s in sample_times(circle, 100):
+        x_m, _, z_m = circle.task_position_m(t_s)
+        difference = circle.position_rad(t_s) - closed_form_arm2_ik(x_m, z_m, elbow_sign)
+        wrapped = (difference + math.pi) % (2 * math.pi) - math.pi  # q1 may wind by 2π
+        np.testing.assert_allclose(wrapped, 0.0, atol=1e-8, err_msg=f"t = {t_s} s")
 
 
 @pytest.mark.parametrize("name", circles())

@@ -39,7 +39,9 @@ class Sines:
         centre = joint_vector(self.centre_rad, "centre_rad")
         frequencies = finite_array(np.atleast_1d(self.frequencies_hz), "frequencies_hz")
         if frequencies.ndim != 1 or not np.all(frequencies > 0):
-            raise LabError(f"frequencies_hz must be a (K,) array of values > 0, got {frequencies}")
+            raise LabError(
+                f"frequencies_hz must be a (K,) array of values > 0, got {frequencies.tolist()}"
+            )
         shape = (centre.size, frequencies.size)
         amplitudes = finite_array(self.amplitudes_rad, "amplitudes_rad", shape)
         phases = finite_array(

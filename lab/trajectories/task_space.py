@@ -25,6 +25,24 @@ def _check_in_task_axes(directions: Sequence[np.ndarray], axes: tuple[int, ...],
         raise LabError(f"{what} leaves the task axes {axes}: it would not be tracked on axes {off}")
 
 
+def _plane_axes(normal: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit normal n and in-plane axes (u, v) of :class:`TaskSpaceCircle` (read-only)."""
+    n = finite_array(normal, "normal", (3,))
+    length = float(np.linalg.norm(n))
+    if length < 1e-9:
+        raise LabError(f"normal must be a non-zero vector, got {n.tolist()}")
+    n = n / length
+    reference = np.array([1.0, 0.0, 0.0])
+    if np.linalg.norm(np.cross(n, reference)) < 1e-6:  # the plane is normal to x: start on z
+        reference = np.array([0.0, 0.0, 1.0])
+    u = reference - (reference @ n) * n
+    u /= np.linalg.norm(u)
+    axes = (n, u, np.cross(n, u))
+    for axis in axes:
+        axis.flags.writeable = False
+    return axes
+
+
 def _circle_angle(
     t_s: float, period_s: float, revolutions: int, smooth: bool
 ) -> tuple[float, float, float]:
@@ -118,10 +136,6 @@ class TaskSpaceCircle(JointSpline):
         self.centre_m = finite_array(centre_m, "centre_m", (3,))
         self.radius_m = positive_number(radius_m, "radius_m")
         self.period_s = positive_number(period_s, "period_s")
-        normal_vector = finite_array(normal, "normal", (3,))
-        length = float(np.linalg.norm(normal_vector))
-        if length < 1e-9:
-            raise LabError(f"normal must be a non-zero vector, got {normal_vector.tolist()}")
         if not (isinstance(revolutions, int) and revolutions >= (2 if smooth else 1)):
             raise LabError(
                 f"revolutions must be a whole number >= {2 if smooth else 1}"
@@ -132,13 +146,7 @@ class TaskSpaceCircle(JointSpline):
             raise LabError(
                 f"samples_per_period must be a whole number >= 8, got {samples_per_period!r}"
             )
-        self.normal = normal_vector / length
-        reference = np.array([1.0, 0.0, 0.0])
-        if np.linalg.norm(np.cross(self.normal, reference)) < 1e-6:
-            reference = np.array([0.0, 0.0, 1.0])
-        u = reference - (reference @ self.normal) * self.normal
-        self.axis_u = u / np.linalg.norm(u)
-        self.axis_v = np.cross(self.normal, self.axis_u)
+        self.normal, self.axis_u, self.axis_v = _plane_axes(normal)
         _check_in_task_axes(
             [self.axis_u, self.axis_v], tuple(axes), f"a circle with normal {self.normal.tolist()}"
         )
