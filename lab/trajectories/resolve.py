@@ -82,7 +82,7 @@ def resolve_task_path(
     def joint_velocity(q_rad: np.ndarray, velocity_m_s: np.ndarray) -> np.ndarray:
         task.update_kinematics(q_rad)
         jacobian = task.jacobian
-        return jacobian.T @ np.linalg.solve(jacobian @ jacobian.T, velocity_m_s)
+        return jacobian.T @ (_symmetric_inverse(jacobian @ jacobian.T) @ velocity_m_s)
 
     for k, t_s in enumerate(times.tolist()):
         if k:
@@ -103,15 +103,32 @@ def resolve_task_path(
                 f"{np.round(x[k], 4).tolist()} m on axes {task.axes} "
                 f"(σ_min/σ_max of J = {singular[-1] / singular[0]:.2g})"
             )
-        gram = jacobian @ jacobian.T
-        y = np.linalg.solve(gram, xd[k])
+        gram_inverse = _symmetric_inverse(jacobian @ jacobian.T)
+        y = gram_inverse @ xd[k]
         qd = jacobian.T @ y
         jdot = jacobian_dot.task_rows(q, qd)
-        qdd = jacobian.T @ np.linalg.solve(gram, xdd[k] - jdot @ qd)
-        null_projector = identity - jacobian.T @ np.linalg.solve(gram, jacobian)
+        qdd = jacobian.T @ (gram_inverse @ (xdd[k] - jdot @ qd))
+        null_projector = identity - jacobian.T @ gram_inverse @ jacobian
         q_all[k], qd_all[k], qdd_all[k] = q, qd, qdd + null_projector @ (jdot.T @ y)
     _check_joint_ranges(task.model, times, q_all, name)
     return JointSpline(times, q_all, qd_all, qdd_all)
+
+
+def _symmetric_inverse(matrix: np.ndarray) -> np.ndarray:
+    """The inverse of a regular symmetric (J Jᵀ) matrix; 2×2 and 3×3 by their adjugate in plain
+    floats (~5× cheaper than ``np.linalg.inv`` on such small matrices, and it runs ~4000 times
+    to build a circle)."""
+    if matrix.shape == (2, 2):
+        a, b, d = float(matrix[0, 0]), float(matrix[0, 1]), float(matrix[1, 1])
+        return np.array([[d, -b], [-b, a]]) / (a * d - b * b)
+    if matrix.shape == (3, 3):
+        (a, b, c), (_, d, e), (_, _, f) = matrix.tolist()
+        adjugate = [d * f - e * e, c * e - b * f, b * e - c * d]
+        adjugate += [adjugate[1], a * f - c * c, b * c - a * e]
+        adjugate += [adjugate[2], adjugate[5], a * d - b * b]
+        determinant = a * adjugate[0] + b * adjugate[1] + c * adjugate[2]
+        return np.array(adjugate).reshape(3, 3) / determinant
+    return np.linalg.inv(matrix)
 
 
 def _check_joint_ranges(
