@@ -86,9 +86,9 @@ class TaskSpaceCircle(JointSpline):
     q̈, and a quintic Hermite interpolation in between. Measured on arm2 and arm7 (the tests'
     circles, r = 0.1–0.15 m): between grid points the site stays on the circle to 1e-10 m at
     the default 100 points per period (the inverse kinematics' tolerance), 1e-9 m at 50 and
-    5e-8 m at 25 (the interpolation error falls as h⁶); building a 4 s-period circle (5
-    periods with the ramps) takes ~0.1 s. Singular poses and joint ranges are checked at the
-    grid points.
+    5e-8 m at 25 (the interpolation error falls as h⁶). Building a 4 s-period circle (5
+    periods with the ramps: 501 grid points) takes 0.1–0.3 s on the lab's 2-core machine.
+    Singular poses and joint ranges are checked at the grid points only.
 
     For a redundant arm (arm7: 7 joints, 3 task axes) J⁺ is the minimum-norm inverse: each
     instant the joints move as little as the tool's motion allows, and nothing steers the
