@@ -33,7 +33,7 @@ class JointSpline:
     ) -> None:
         times = finite_array(times_s, "times_s")
         if times.ndim != 1 or times.size < 2 or not np.all(np.diff(times) > 0):
-            raise LabError(f"times_s must be at least two increasing times, got {times}")
+            raise LabError(f"times_s must be at least two increasing times, got {times.tolist()}")
         q = finite_array(q_rad, "q_rad")
         if q.ndim != 2 or q.shape[0] != times.size:
             raise LabError(f"q_rad must have shape ({times.size}, n), got {q.shape}")
