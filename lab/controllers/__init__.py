@@ -9,6 +9,15 @@ from lab.controllers.base import (
     Terms,
     declared_signals,
 )
+from lab.controllers.computed_torque import (
+    ComputedTorque,
+    PdFeedforward,
+    PdGravity,
+    RobustComputedTorque,
+    RobustGains,
+    TrackingGains,
+    critically_damped_kd,
+)
 from lab.controllers.gravity import GravityCompensatedPid, GravityModel, OperatingPointPid
 from lab.controllers.impedance import CartesianImpedance, ImpedanceController
 from lab.controllers.pid import AntiWindup, Pid, PidGains, PidOptions
@@ -18,16 +27,23 @@ __all__ = [
     "AntiWindup",
     "CartesianImpedance",
     "Command",
+    "ComputedTorque",
     "Controller",
     "GravityCompensatedPid",
     "GravityModel",
     "ImpedanceController",
     "Observation",
     "OperatingPointPid",
+    "PdFeedforward",
+    "PdGravity",
     "Pid",
     "PidGains",
     "PidOptions",
+    "RobustComputedTorque",
+    "RobustGains",
     "Signal",
     "Terms",
+    "TrackingGains",
+    "critically_damped_kd",
     "declared_signals",
 ]
