@@ -34,11 +34,12 @@ class RigidBodyDynamics:
     :meth:`update` with the joint state, then read the attributes: they are arrays that the next
     :meth:`update` overwrites (copy them to keep them).
 
-    Cost (measured on this lab's machine, MuJoCo 3/4 Python bindings, one update with q̇):
-    about 10 µs for arm2 and 11 µs for arm7, against 7 µs and 8 µs for one raw ``mj_step`` of
-    the same model — ~1.3× a physics step, almost all of it the Python cost of the seven MuJoCo
-    calls (``mj_kinematics``, ``mj_comPos``, ``mj_crb``, ``mj_fullM``, then ``mj_comVel`` +
-    ``mj_rne`` at q̇ = 0 for g and at q̇ for the bias). An update without q̇ skips the last two.
+    Cost (measured on the lab's 2-core machine, MuJoCo 4.1, best of 30 interleaved runs): one
+    update with q̇ takes ~8 µs for arm7 and ~11 µs for arm2, against ~5 µs and ~6 µs for one raw
+    ``mj_step`` of the same model — 1.7× and 1.9× a physics step —, ~6 µs and ~9 µs without q̇
+    (1.3× and 1.4×). Almost all of it is the Python cost of the MuJoCo calls: ``mj_kinematics``,
+    ``mj_comPos``, ``mj_crb``, ``mj_fullM``, then ``mj_comVel`` + ``mj_rne`` at q̇ = 0 for g and
+    again at q̇ for the bias (skipped without q̇). No collision, constraint or sensor stage runs.
 
     Attributes:
         mass_matrix: M(q) [kg·m²], shape (n, n), symmetric positive definite. It is MuJoCo's

@@ -23,7 +23,7 @@ from lab.controllers import (
     critically_damped_kd,
     declared_signals,
 )
-from lab.dynamics import RigidBodyDynamics, believed_model
+from lab.dynamics import RigidBodyDynamics, believed_model, with_payload
 from lab.errors import LabError
 from lab.sim import Simulation, StepReference, Trace, load_model
 from lab.sim.reference import Reference
@@ -322,13 +322,18 @@ def test_pd_gravity_lags_a_moving_reference_more_the_faster_it_moves() -> None:
 # -- model error and the robust term -------------------------------------------------------------
 
 
-def max_error_with_mass_error(mass_error_pct: float, robust: RobustGains | None = None) -> Trace:
-    """arm2 (with its damping) tracking a 3 rad/s sine, the controller's model off by a mass
-    error; returns the trace."""
-    plant = load_model("arm2.xml")
+def tracking_under_model_error(
+    mass_error_pct: float = 0.0,
+    robust: RobustGains | None = None,
+    plant_payload_kg: float = 0.0,
+) -> Trace:
+    """arm2 (with its damping) tracking a 3 rad/s sine under computed torque (robust if given),
+    the controller's model off by ``mass_error_pct`` and the plant carrying an unknown payload."""
+    nominal = load_model("arm2.xml")
+    plant = with_payload(nominal, plant_payload_kg)
     home = HOME["arm2.xml"]
     reference = SineReference(home - 0.3, 0.4, 3.0)
-    dynamics = RigidBodyDynamics(believed_model(plant, mass_error_pct))
+    dynamics = RigidBodyDynamics(believed_model(nominal, mass_error_pct))
     gains = TrackingGains(KP, KD)
     controller = (
         ComputedTorque(gains, dynamics, reference, H)
@@ -338,24 +343,27 @@ def max_error_with_mass_error(mass_error_pct: float, robust: RobustGains | None 
     return run(plant, controller, reference, home - 0.3, 2.0)
 
 
+def peak_error(trace: Trace) -> float:
+    return float(np.max(np.abs(error_of(trace))))
+
+
 def test_the_computed_torque_error_stays_bounded_and_grows_with_the_model_error() -> None:
-    peaks = [
-        float(np.max(np.abs(error_of(max_error_with_mass_error(pct))))) for pct in (0, -20, -40)
-    ]
+    peaks = [peak_error(tracking_under_model_error(pct)) for pct in (0, -20, -40)]
     # measured: 0.020 (the unmodelled damping), 0.086, 0.187 rad
     assert peaks[0] < peaks[1] < peaks[2] < 0.3, (
         f"a model 0, 20, 40 % too light should give a growing, bounded error: {peaks} rad"
     )
 
 
-#: The robust term's gains: ρ bounds the acceleration the 20 % error gets wrong [rad/s²].
+#: The robust term's gains: ρ bounds the acceleration the 20 % error gets wrong [rad/s²];
+#: Λ = √Kp, so that Kd = Λ + K and Kp = K Λ with K = 10 (the module docstring's sliding loop).
 RHO, LAM = 10.0, 10.0
 
 
 def test_the_robust_term_cuts_the_error_a_mass_error_causes() -> None:
-    plain = float(np.max(np.abs(error_of(max_error_with_mass_error(-20)))))
-    robust_trace = max_error_with_mass_error(-20, RobustGains(RHO, LAM, 0.1))
-    robust = float(np.max(np.abs(error_of(robust_trace))))
+    plain = peak_error(tracking_under_model_error(-20))
+    robust_trace = tracking_under_model_error(-20, RobustGains(RHO, LAM, 0.1))
+    robust = peak_error(robust_trace)
     assert robust < plain / 5, (
         f"ρ = {RHO} rad/s² should cut the peak error at least 5×: {plain:.3g} → {robust:.3g} rad "
         "(measured 10×)"
@@ -364,11 +372,12 @@ def test_the_robust_term_cuts_the_error_a_mass_error_causes() -> None:
 
 
 def test_a_thinner_boundary_layer_tracks_tighter_but_chatters() -> None:
-    # Inside the layer u_r = (ρ/φ) s is a high-gain loop; once (ρ/φ)·H passes ~2 the sampled
-    # loop cannot hold s in the layer and u_r switches from period to period: sliding mode.
+    # Inside the layer ṡ = −(K + ρ/φ) s − η is a high-gain loop; once (K + ρ/φ)·H passes 2 the
+    # sampled loop cannot hold s in the layer and u_r switches from period to period: φ = 0.1
+    # gives 0.11, φ = 0.003 gives 3.3.
     results = {}
     for phi in (0.1, 0.003):
-        trace = max_error_with_mass_error(-20, RobustGains(RHO, LAM, phi))
+        trace = tracking_under_model_error(-20, RobustGains(RHO, LAM, phi))
         late = trace.t_s >= 1.0
         results[phi] = (
             float(np.max(np.abs(error_of(trace)[late]))),
@@ -380,4 +389,21 @@ def test_a_thinner_boundary_layer_tracks_tighter_but_chatters() -> None:
     )
     assert thin_chatter > 1.0 > 1e3 * thick_chatter, (
         f"the torque's power above 20 Hz should jump: {thick_chatter:.3g} → {thin_chatter:.3g} N²·m²"
+    )
+
+
+def test_a_payload_the_controller_does_not_know_needs_a_large_enough_rho() -> None:
+    peaks = [peak_error(tracking_under_model_error(plant_payload_kg=kg)) for kg in (0.1, 0.2, 0.4)]
+    assert peaks[0] < peaks[1] < peaks[2], f"0.1, 0.2, 0.4 kg should err more and more: {peaks}"
+    # 0.2 kg at the tip asks ~0.2·9.81·0.9 N·m of the elbow (M ≈ 0.08 kg·m²): tens of rad/s².
+    plain = peaks[1]
+    too_small = peak_error(tracking_under_model_error(0.0, RobustGains(10.0, LAM, 0.1), 0.2))
+    enough = peak_error(tracking_under_model_error(0.0, RobustGains(30.0, LAM, 0.1), 0.2))
+    assert too_small > plain / 3, (
+        f"ρ = 10 rad/s² is below the payload's error and should help little: {plain:.3g} → "
+        f"{too_small:.3g} rad (measured 2.2×)"
+    )
+    assert enough < plain / 10, (
+        f"ρ = 30 rad/s² bounds it and should cut the peak error at least 10×: {plain:.3g} → "
+        f"{enough:.3g} rad (measured 31×)"
     )
