@@ -1,5 +1,9 @@
 """The tracking controllers on the real simulation: computed torque against the closed-form error
-dynamics ë + Kd ė + Kp e = 0, PD + gravity's lag, and the robust term under a model error."""
+dynamics ë + Kd ė + Kp e = 0, PD + gravity's lag, and the robust term under a model error.
+
+"A perfect model" means the believed model is the plant: the plant's joint damping (which
+RigidBodyDynamics leaves out) is zeroed in the plant for those tests. Everywhere else the plant
+keeps its damping — one more thing the controller does not know."""
 
 from __future__ import annotations
 
@@ -30,7 +34,7 @@ from lab.sim.reference import Reference
 
 H = 0.001  # control period at 1 kHz [s]
 KP, KD = 100.0, 20.0  # the computed-torque outer loop: ωn = 10 rad/s, ζ = 1
-#: A start configuration of each arm (arm7: its "home" keyframe) and its torque limits [N·m].
+#: A start configuration of each arm [rad] (arm7: its "home" keyframe).
 HOME = {
     "arm2.xml": np.array([0.5, 0.8]),
     "arm7.xml": np.array([0.0, 0.6, 0.0, 1.2, 0.0, 1.3416, 0.7854]),
@@ -291,7 +295,9 @@ def test_pd_gravity_regulates_to_a_constant_target_with_no_steady_state_error() 
     controller = PdGravity(gains, RigidBodyDynamics(plant), reference, H)
     trace = run(plant, controller, reference, target - 0.2, 2.0)
     final = np.abs(error_of(trace)[-1])
-    assert np.all(final < 1e-6), (
+    # measured 7e-7 rad after 2 s, still shrinking: the damping the believed model lacks only
+    # slows the approach (at rest it exerts no torque).
+    assert np.all(final < 1e-5), (
         f"ĝ(q) is exact, so the arm should settle on q_d: error {final} rad"
     )
 
@@ -349,7 +355,7 @@ def peak_error(trace: Trace) -> float:
 
 def test_the_computed_torque_error_stays_bounded_and_grows_with_the_model_error() -> None:
     peaks = [peak_error(tracking_under_model_error(pct)) for pct in (0, -20, -40)]
-    # measured: 0.020 (the unmodelled damping), 0.086, 0.187 rad
+    # measured: 0.020 (the unmodelled damping alone), 0.096, 0.210 rad
     assert peaks[0] < peaks[1] < peaks[2] < 0.3, (
         f"a model 0, 20, 40 % too light should give a growing, bounded error: {peaks} rad"
     )
@@ -385,7 +391,8 @@ def test_a_thinner_boundary_layer_tracks_tighter_but_chatters() -> None:
         )
     (thick_error, thick_chatter), (thin_error, thin_chatter) = results[0.1], results[0.003]
     assert thin_error < thick_error / 3, (
-        f"φ 0.1 → 0.003 rad/s should track tighter: {thick_error:.3g} → {thin_error:.3g} rad"
+        f"φ 0.1 → 0.003 rad/s should track tighter: {thick_error:.3g} → {thin_error:.3g} rad "
+        "(measured 17×)"
     )
     assert thin_chatter > 1.0 > 1e3 * thick_chatter, (
         f"the torque's power above 20 Hz should jump: {thick_chatter:.3g} → {thin_chatter:.3g} N²·m²"
