@@ -223,6 +223,33 @@ class SweepRange:
 
 
 @dataclass(frozen=True)
+class ScenePath:
+    """A path drawn as a thin line in the 3D view (e.g. the desired path of the tool point).
+
+    Attributes:
+        name: Short label, unique in the lesson (``"desired"``).
+        points_m: The polyline's points [m], world frame, shape (N, 3), N ≥ 2; a closed path
+            repeats its first point at the end.
+        color: RGB 0–255.
+    """
+
+    name: str
+    points_m: np.ndarray
+    color: tuple[int, int, int] = (255, 200, 40)
+
+    def __post_init__(self) -> None:
+        points = np.asarray(self.points_m, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise LabError(
+                f"path {self.name!r}: points_m must have shape (N, 3) with N >= 2, "
+                f"got {points.shape}"
+            )
+        if not np.all(np.isfinite(points)):
+            raise LabError(f"path {self.name!r}: points_m must be finite")
+        object.__setattr__(self, "points_m", points)
+
+
+@dataclass(frozen=True)
 class ForceArrow:
     """A force drawn as an arrow in the 3D view (e.g. commanded vs measured contact force).
 
@@ -328,6 +355,9 @@ class Lesson(Generic[P, M]):
             (:class:`~lab.pushes.SitePush`, which also gives the tab a draggable hand).
         target: A draggable end-effector target (see :class:`TaskSpaceTarget`), or None.
         force_arrows: ``(simulation) -> arrows`` drawn live in the 3D view, or None.
+        scene_paths: ``(simulation) -> paths`` drawn as lines in the 3D view (a desired tool
+            path), or None. Called every frame: return the same arrays while nothing changed
+            (the server redraws a path only when its points change).
         scope: What the live scope plots (default: the first joint, its reference, its torque).
         divergence_hint: What to try when the loop goes unstable (shown to the student): a
             text, or ``(params) -> text`` for advice that depends on the settings (the
@@ -357,6 +387,7 @@ class Lesson(Generic[P, M]):
     push: LessonPush = field(default_factory=JointPush)
     target: TaskSpaceTarget | None = None
     force_arrows: Callable[[Simulation], Sequence[ForceArrow]] | None = None
+    scene_paths: Callable[[Simulation], Sequence[ScenePath]] | None = None
     scope: LiveScope = JOINT_SCOPE
     divergence_hint: str | Callable[[Any], str] = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()

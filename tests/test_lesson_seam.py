@@ -17,8 +17,17 @@ from matplotlib.figure import Figure
 from lab.controllers import Command, Observation
 from lab.controllers.base import Signal
 from lab.controllers.gravity import GravityModel
+from lab.errors import LabError
 from lab.kinematics import TaskSpace, inverse_kinematics
-from lab.lesson import Lesson, LessonRun, LiveScope, ScopeSeries, TaskSpaceTarget, run_lesson
+from lab.lesson import (
+    Lesson,
+    LessonRun,
+    LiveScope,
+    ScenePath,
+    ScopeSeries,
+    TaskSpaceTarget,
+    run_lesson,
+)
 from lab.parameters import slider
 from lab.pushes import SPACE_DIRECTIONS, SitePush
 from lab.server.app import LabServer
@@ -91,6 +100,22 @@ def set_target(simulation: Simulation, x_d_m: np.ndarray) -> None:
     simulation.controller.reach(x_d_m)  # type: ignore[attr-defined]
 
 
+#: The seam lesson's path: a circle of this radius [m] about the target, in a horizontal plane.
+RING_RADIUS_M = 0.1
+_RING = np.linspace(0.0, 2.0 * np.pi, 33)
+_RING_POINTS = RING_RADIUS_M * np.stack([np.cos(_RING), np.sin(_RING), 0.0 * _RING], axis=1)
+
+
+def ring_around_target(simulation: Simulation) -> tuple[ScenePath, ...]:
+    controller = simulation.controller
+    cached = getattr(controller, "ring", None)
+    if cached is None or not np.array_equal(cached[0], controller.x_d_m):  # type: ignore[attr-defined]
+        x_d = controller.x_d_m.copy()  # type: ignore[attr-defined]
+        cached = (x_d, ScenePath("ring", x_d + _RING_POINTS, (255, 200, 40)))
+        controller.ring = cached  # type: ignore[attr-defined]
+    return (cached[1],)
+
+
 def error_sample(simulation: Simulation) -> tuple[float, ...]:
     signals = simulation.latest_signals
     return (float(signals["error_norm"][0]) if "error_norm" in signals else float("nan"),)
@@ -122,6 +147,7 @@ REACH = Lesson(
     draw_report=draw,
     push=SitePush(site="ee", directions=SPACE_DIRECTIONS, high_n=30.0, default_n=10.0),
     target=TaskSpaceTarget(get_target, set_target, BOX_LOW_M, BOX_HIGH_M),
+    scene_paths=ring_around_target,
     scope=LiveScope(
         (ScopeSeries("|e| [rad]"),), error_sample, left_label="joint error [rad]", left_min_span=0.1
     ),
@@ -195,3 +221,33 @@ def test_a_push_along_y_acts_on_the_3d_arm(tab) -> None:
     (push,) = [d for d in session.simulation.live_disturbances if isinstance(d, SiteForce)]
     np.testing.assert_allclose(push.force_n, (0.0, 10.0, 0.0))
     assert dataclasses.is_dataclass(session.tab.push.params)
+
+
+def test_the_lessons_path_is_drawn_in_3d_once_and_again_only_when_it_moves(tab) -> None:
+    client, session = tab
+
+    def ring_messages() -> list[dict]:
+        return [m for m in client.messages("LineSegmentsMessage") if m["name"] == "/paths/ring"]
+
+    wait_until(lambda: len(ring_messages()) >= 1, what="the ring drawn")
+    assert ring_messages()[-1]["props"]["thickness_units"] == "screen"
+    x_d = session.simulation.controller.x_d_m.copy()
+    wait_until(lambda: "/paths/ring" in session.view.drawn_paths, what="the ring's points")
+    sent = len(ring_messages())
+    drawn = session.view.drawn_paths["/paths/ring"]
+    np.testing.assert_allclose(np.linalg.norm(drawn - x_d, axis=1), RING_RADIUS_M, rtol=1e-9)
+    frames = session.stats.frames
+    wait_until(lambda: session.stats.frames > frames + 10, what="more frames")
+    assert len(ring_messages()) == sent, "an unchanged path is not sent again"
+    moved = x_d + np.array([0.0, 0.1, 0.0])
+    set_target(session.simulation, moved)
+    wait_until(lambda: len(ring_messages()) == sent + 1, what="the ring redrawn")
+    drawn = session.view.drawn_paths["/paths/ring"]
+    np.testing.assert_allclose(np.linalg.norm(drawn - moved, axis=1), RING_RADIUS_M, rtol=1e-9)
+
+
+def test_a_path_must_be_a_polyline_of_finite_3d_points() -> None:
+    with pytest.raises(LabError, match="shape"):
+        ScenePath("flat", np.zeros((4, 2)))
+    with pytest.raises(LabError, match="finite"):
+        ScenePath("lost", np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]))

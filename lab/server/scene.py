@@ -9,6 +9,7 @@ gives every tab its own arm (a second tab never moves the first tab's arm).
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 
 import mjviser
 import mujoco
@@ -16,6 +17,11 @@ import numpy as np
 import viser
 from mjviser.conversions import is_fixed_body, merge_geoms
 
+from lab.lesson import ScenePath
+
+#: Where the lesson's paths are drawn in the scene, and how thick [px].
+PATHS_NODE = "/paths"
+PATH_THICKNESS_PX = 3.0
 #: Ghost colour (RGB 0–255) and opacity.
 GHOST_COLOR = (60, 160, 255)
 GHOST_OPACITY = 0.35
@@ -48,6 +54,7 @@ class ArmView:
         self._ghost_data = mujoco.MjData(model)
         self._ghost_handles = self._add_ghost()
         self._ghost_q: np.ndarray | None = None
+        self._paths: dict[str, np.ndarray] = {}
         client.scene.add_light_directional(
             "/lights/key", color=(255, 255, 255), intensity=1.2, wxyz=(0.88, -0.28, 0.36, 0.12)
         )
@@ -120,6 +127,32 @@ class ArmView:
             handle.position = ghost.xpos[body].copy()
             handle.wxyz = ghost.xquat[body].copy()
         self._ghost_q = np.array(q_ref_rad, copy=True)
+
+    @property
+    def drawn_paths(self) -> dict[str, np.ndarray]:
+        """The paths last sent to the tab: scene name → points [m], shape (N, 3) (copies)."""
+        return {name: points.copy() for name, points in self._paths.items()}
+
+    def show_paths(self, paths: Sequence[ScenePath]) -> None:
+        """Draw each path as a line under ``/paths/<name>``; a path whose points are unchanged
+        is not sent again, and one no longer given is removed."""
+        given = {f"{PATHS_NODE}/{path.name}": path for path in paths}
+        for name in self._paths.keys() - given.keys():
+            self._client.scene.remove_by_name(name)
+            del self._paths[name]
+        for name, path in given.items():
+            drawn = self._paths.get(name)
+            if drawn is not None and np.array_equal(drawn, path.points_m):
+                continue
+            points = np.asarray(path.points_m, dtype=np.float32)
+            self._client.scene.add_line_segments(
+                name,
+                points=np.stack([points[:-1], points[1:]], axis=1),
+                colors=path.color,
+                thickness=PATH_THICKNESS_PX,
+                thickness_units="screen",
+            )
+            self._paths[name] = path.points_m.copy()
 
     def show_push(self, origin_m: np.ndarray, direction: np.ndarray, visible: bool) -> None:
         """An arrow at ``origin_m`` along ``direction`` [m] (a push being applied), or hide it."""

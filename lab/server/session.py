@@ -196,6 +196,8 @@ class LessonSession:
         self.view.update(simulation.data, q_ref, simulation.qpos_index)
         self.tab.push.draw(simulation, self.view, live_site_force_n(simulation))
         self.task_space.draw(simulation, self.view)
+        if self.lesson.scene_paths is not None:
+            self.view.show_paths(self.lesson.scene_paths(simulation))
         if self.tab.scope.refresh(frame_start):
             self.tab.controls.show_live(simulation.time_s, self.stats.real_time_factor)
 
