@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import io
 import weakref
-from typing import Protocol
+from collections.abc import Hashable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -96,3 +98,62 @@ class _all_artists_drawn:
     def __exit__(self, *exc: object) -> None:
         if self._blitter is not None:
             self._blitter.set_animated(True)
+
+
+class BlittedFigure:
+    """A :class:`Blitter` for any figure built once and then updated in place.
+
+    The artists a new run changes (lines, texts, patches) are listed at construction and marked
+    animated; everything else — axes, ticks, labels, legends, grid — is the background,
+    rasterised by a full draw once per *view* and then restored from a copy. The view is any
+    hashable value the caller sets to what shapes the background (typically every axis' limits,
+    rounded out so most slider changes keep them, and any static text): a new view redraws the
+    background once.
+
+    Usage (a report's ``draw``, called with the same figure again and again)::
+
+        blitted = BlittedFigure(figure, changing=[line, text, ...])   # once, after building
+        register_blitter(figure, blitted)
+        ...                                                            # each run:
+        line.set_data(t, q); axes.set_ylim(low, high)
+        blitted.view = (low, high)
+        figure_to_rgb(figure)                                          # blits
+
+    A full draw for a file (:func:`figure_to_png`, :func:`save_figure`) draws everything.
+
+    Args:
+        figure: The figure (its layout engine should be None: a fixed layout, so the
+            background's geometry does not depend on the changing texts).
+        changing: The artists drawn over the background on every rasterisation, in order.
+    """
+
+    def __init__(self, figure: Figure, changing: Sequence[Artist]) -> None:
+        self.figure = figure
+        self.changing = list(changing)
+        self.view: Hashable = ()
+        self._background: Any = None
+        self._background_view: Hashable | None = None
+        self.set_animated(True)
+
+    def set_animated(self, animated: bool) -> None:
+        for artist in self.changing:
+            artist.set_animated(animated)
+        self._background = None
+
+    def blit(self, canvas: FigureCanvasAgg) -> None:
+        """Restore the background if the view is unchanged, else redraw and copy it; then draw
+        the changing artists over it."""
+        if self._background is None or self._background_view != self.view:
+            canvas.draw()  # animated artists are skipped: this is the background
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+            self._background_view = self.view
+        else:
+            canvas.restore_region(self._background)
+        renderer = canvas.get_renderer()
+        for artist in self.changing:
+            if not artist.get_visible():
+                continue
+            if artist.axes is not None:
+                artist.axes.draw_artist(artist)
+            else:
+                artist.draw(renderer)  # a figure-level artist (a suptitle, a figure text)
