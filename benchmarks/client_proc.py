@@ -92,6 +92,15 @@ async def wait_for(predicate: Any, timeout_s: float, what: str) -> None:
         await asyncio.sleep(0.02)
 
 
+def slider_values(slider: dict[str, Any], count: int) -> list[float]:
+    """Values a student might set: alternating between 40 % and 60 % of the slider's range
+    with a small jitter, so every change is a new value inside the range (never clamped)."""
+    props = slider.get("props", {})
+    low, high = float(props.get("min", 0.0)), float(props.get("max", 100.0))
+    span = high - low
+    return [low + span * (0.4 + 0.2 * (k % 2) + 0.01 * (k % 7)) for k in range(count)]
+
+
 async def run_latency(
     port: int, singles: int, drags: int, slider_label: str = KP_LABEL
 ) -> dict[str, Any]:
@@ -119,7 +128,7 @@ async def run_latency(
     say("phase singles_start")
     single_latencies: list[float] = []
     timeouts = 0
-    values = [kp_value + (10.0 if k % 2 == 0 else 0.0) + 0.5 * (k % 7) for k in range(singles)]
+    values = slider_values(kp, singles)
     next_send = time.perf_counter()
     for value in values:
         await asyncio.sleep(max(0.0, next_send - time.perf_counter()))

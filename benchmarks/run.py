@@ -465,16 +465,19 @@ def bench_latency(summary: Summary, singles: int = 24, drags: int = 5) -> None:
 
 #: Lesson → the slider benchmark 5 moves (a label prefix).
 LESSON_SLIDERS = {
-    "frequency_response": "Kp",
-    "impedance_admittance": "K_d x",
-    "lqr": "log10 Q_angle",
+    "pid_terms": "Kp",  # again here, so every lesson's figure comes from one run
+    "ziegler_nichols": "step",
     "pole_placement": "ωn",
+    "lqr": "log10 Q_angle",
+    "lqr_arm2": "log10 Q_angle",
+    "impedance_admittance": "K_d x",
+    "frequency_response": "Kp",
 }
 
 
 def bench_lesson_latency(summary: Summary, singles: int = 12) -> None:
-    """Benchmark 2's single changes, in the lessons whose report costs more than pid_terms'."""
-    section(f"5. Slider → new plot latency in the other lessons ({singles} changes each)")
+    """Benchmark 2's single changes in every lesson, against the p95 target."""
+    section(f"5. Slider → new plot latency in every lesson ({singles} changes each)")
     for lesson, slider in LESSON_SLIDERS.items():
         with lab_server(lesson) as server:
             try:
@@ -501,12 +504,13 @@ def bench_lesson_latency(summary: Summary, singles: int = 12) -> None:
             f"{ms(pct(single, 95))}, max {ms(max(single) if single else math.nan)} "
             f"(timeouts {result['single_timeouts']})"
         )
+        p95 = pct(single, 95)
         summary.add(
             f"5. slider→plot, {lesson}",
             ms(med(single)),
-            f"p95 {ms(pct(single, 95))}",
-            "—",
-            None,
+            f"p95 {ms(p95)}",
+            f"p95 ≤ {ms(LATENCY_P95_TARGET_S)}",
+            None if math.isnan(p95) else p95 <= LATENCY_P95_TARGET_S,
         )
 
 
