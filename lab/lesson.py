@@ -117,6 +117,28 @@ class LessonRun(Generic[P, M]):
             "divergence_reason": None if divergence is None else divergence.reason,
         }
 
+    def _repr_png_(self) -> bytes | None:
+        """The report figure as PNG bytes (800 × 500 px): how a notebook shows a run."""
+        from lab.run_display import report_png
+
+        return report_png(self)
+
+    def _repr_html_(self) -> str:
+        """The report inline, the metrics and each challenge's verdict, as HTML."""
+        from lab.run_display import run_html
+
+        return run_html(self)
+
+    def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, bytes | str]:
+        """Both forms from one drawing of the report (a notebook asks for every form)."""
+        from lab.run_display import report_png, run_html
+
+        png = report_png(self)
+        bundle: dict[str, bytes | str] = {"text/html": run_html(self, png)}
+        if png is not None:
+            bundle["image/png"] = png
+        return bundle
+
 
 @dataclass(frozen=True)
 class ExperimentResult:
