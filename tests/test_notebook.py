@@ -7,10 +7,16 @@ import base64
 import html
 import io
 import re
+import sys
+import urllib.request
+from collections.abc import Iterator
+from urllib.parse import parse_qs, urlsplit
 
 import pytest
 from PIL import Image
 
+from lab import notebook
+from lab.errors import LabError, ParameterError
 from lab.lesson import LessonRun, run_lesson
 from lab.plots.render import REPORT_DPI, REPORT_SIZE_IN
 from lessons.pid_terms import LESSON, Params
@@ -68,3 +74,82 @@ def test_a_run_of_an_unregistered_lesson_shows_its_table_without_a_figure(
     assert stranger._repr_png_() is None
     page = stranger._repr_html_()
     assert "<img" not in page and "Fast and gentle" in page
+
+
+# --- lab.notebook.show -----------------------------------------------------------------------
+
+
+@pytest.fixture
+def no_hub(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """A kernel on the student's own machine; any lab a test starts is ended after it."""
+    monkeypatch.delenv(notebook.HUB_PREFIX_VARIABLE, raising=False)
+    yield
+    notebook.stop()
+
+
+def test_show_starts_a_lab_whose_page_opens_the_lesson_with_the_given_values(
+    no_hub: None,
+) -> None:
+    pytest.importorskip("IPython")
+    frame = notebook.show("pid_terms", kp=40, gravity_compensation=True, height=600)
+    query = parse_qs(urlsplit(frame.src).query)
+    assert query == {"lesson": ["pid_terms"], "kp": ["40"], "gravity_compensation": ["true"]}
+    assert urlsplit(frame.src).hostname == "127.0.0.1", "the lab must listen on this machine only"
+    assert frame.height == 600
+    with urllib.request.urlopen(frame.src, timeout=10) as response:
+        assert response.status == 200
+        assert b"<html" in response.read(4096).lower()
+
+    first = notebook.running_lab()
+    assert first is not None
+    again = notebook.show("lqr")
+    assert notebook.running_lab() is first, "a second show() should reuse the running lab"
+    assert urlsplit(again.src).port == first.port and "lesson=lqr" in again.src
+
+    notebook.stop()
+    assert notebook.running_lab() is None
+    assert first.process.returncode is not None, "stop() should end the lab's process"
+    with pytest.raises(OSError):
+        urllib.request.urlopen(first.url, timeout=2)
+
+
+def test_under_jupyterhub_show_opens_the_proxied_lab_and_starts_nothing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    pytest.importorskip("IPython")
+    monkeypatch.setenv(notebook.HUB_PREFIX_VARIABLE, "/user/alice/")
+    frame = notebook.show("pid_terms", kp=40)
+    assert frame.src == "/user/alice/robot-lab/?lesson=pid_terms&kp=40"
+    assert notebook.running_lab() is None
+
+
+@pytest.mark.parametrize(
+    ("prefix", "url"),
+    [
+        ("/user/alice/", "/user/alice/robot-lab/?q"),
+        ("/user/bob", "/user/bob/robot-lab/?q"),
+        ("/", "/robot-lab/?q"),
+    ],
+)
+def test_the_hub_url_sits_under_the_users_prefix(prefix: str, url: str) -> None:
+    assert notebook.hub_url(prefix, "q") == url
+
+
+def test_a_parameter_value_is_checked_before_anything_starts() -> None:
+    with pytest.raises(ParameterError, match=r"kp=1000000.0: out of range; valid: 0 … 200"):
+        notebook.lesson_query("pid_terms", {"kp": 1e6})
+    with pytest.raises(ParameterError, match="kq"):
+        notebook.lesson_query("pid_terms", {"kq": 1.0})
+    with pytest.raises(LabError, match="unknown lesson 'pid'"):
+        notebook.lesson_query("pid", {})
+    assert notebook.lesson_query("pid_terms", {"kp": 20.0}) == "lesson=pid_terms", (
+        "a value equal to its default is left out of the link, as the lab's own links do"
+    )
+
+
+def test_show_without_ipython_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "IPython", None)
+    monkeypatch.setitem(sys.modules, "IPython.display", None)
+    with pytest.raises(LabError, match="needs IPython"):
+        notebook.show("pid_terms")
+    assert notebook.running_lab() is None
