@@ -10,11 +10,13 @@ from __future__ import annotations
 import contextlib
 import http.cookiejar
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -176,6 +178,45 @@ def test_a_tab_through_the_proxy_receives_the_lessons_controls(jupyter: Jupyter)
         assert tab.gui_uuid("Kp", timeout_s=30.0), "the pid_terms sliders should arrive"
 
 
+def _login_cookie(jupyter: Jupyter) -> str:
+    """The ``Cookie`` header of a browser logged in with the token."""
+    jar = http.cookiejar.CookieJar()
+    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(jar))
+    opener.open(f"{jupyter.url}api/status?token={TOKEN}", timeout=10).close()
+    cookie = "; ".join(f"{c.name}={c.value}" for c in jar)
+    assert cookie, "logging in with the token should set Jupyter's cookie"
+    return cookie
+
+
+def test_a_link_opens_its_lesson_and_values_through_the_prefix(jupyter: Jupyter) -> None:
+    """The page's script reports its address to ``robot-lab/link`` relative to the page, with
+    the student's cookie, as a browser does: under the prefix, that reaches the lab too."""
+    from lab.server.protocol_client import ProtocolClient
+
+    with ProtocolClient(f"{jupyter.websocket}?token={TOKEN}", timeout_s=START_TIMEOUT_S) as tab:
+        script = tab.wait_for(
+            lambda m: m.get("type") == "RunJavascriptMessage" and "robot-lab/link" in m["source"],
+            timeout_s=30.0,
+        )["source"]
+        match = re.search(r'token: "([^"]+)"', script)
+        assert match is not None, f"the page-link script should carry its tab's token: {script}"
+        fields = urllib.parse.urlencode(
+            {"token": match.group(1), "query": "?lesson=pid_terms&kp=40"}
+        )
+        status, _, body = _get(
+            f"{jupyter.lab}robot-lab/link?{fields}", {"Cookie": _login_cookie(jupyter)}
+        )
+        assert status == 204, f"the lab should take the page's address, got {status}: {body!r}"
+        tab.wait_for(
+            lambda m: (
+                m.get("type") == "GuiSliderMessage"
+                and str(m["props"]["label"]).startswith("Kp [")
+                and m.get("value") == 40.0
+            ),
+            timeout_s=30.0,
+        )
+
+
 def test_a_page_from_another_site_cannot_use_the_students_login(jupyter: Jupyter) -> None:
     """The proxy tells the lab each request is its own (see lab.jupyter), so Jupyter's origin
     check is what keeps another site's script out: with the student's cookie, a page from the
@@ -184,13 +225,8 @@ def test_a_page_from_another_site_cannot_use_the_students_login(jupyter: Jupyter
     from websockets.exceptions import InvalidStatus
     from websockets.sync.client import connect
 
-    jar = http.cookiejar.CookieJar()
-    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(jar))
-    opener.open(f"{jupyter.url}api/status?token={TOKEN}", timeout=10).close()
-    cookie = "; ".join(f"{c.name}={c.value}" for c in jar)
-    assert cookie, "logging in with the token should set Jupyter's cookie"
     options = {
-        "additional_headers": {"Cookie": cookie},
+        "additional_headers": {"Cookie": _login_cookie(jupyter)},
         "subprotocols": [f"viser-v{viser.__version__}"],
         "open_timeout": START_TIMEOUT_S,
     }
