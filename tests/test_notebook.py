@@ -6,10 +6,14 @@ from __future__ import annotations
 import base64
 import html
 import io
+import os
 import re
+import signal
+import subprocess
 import sys
 import urllib.request
 from collections.abc import Iterator
+from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 import pytest
@@ -21,6 +25,7 @@ from lab.lesson import LessonRun, run_lesson
 from lab.plots.render import REPORT_DPI, REPORT_SIZE_IN
 from lessons.pid_terms import LESSON, Params
 
+ROOT = Path(__file__).resolve().parents[1]
 REPORT_PX = (round(REPORT_SIZE_IN[0] * REPORT_DPI), round(REPORT_SIZE_IN[1] * REPORT_DPI))
 
 
@@ -153,3 +158,27 @@ def test_show_without_ipython_says_how_to_install_it(monkeypatch: pytest.MonkeyP
     with pytest.raises(LabError, match="needs IPython"):
         notebook.show("pid_terms")
     assert notebook.running_lab() is None
+
+
+def test_the_lab_ends_when_the_kernel_exits(no_hub: None) -> None:
+    pytest.importorskip("IPython")
+    script = (
+        "from lab import notebook\n"
+        "notebook.show('pid_terms')\n"
+        "print(notebook.running_lab().process.pid, flush=True)\n"
+    )
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    kernel = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=90, env=env
+    )
+    assert kernel.returncode == 0, kernel.stderr[-2000:]
+    pid = int(kernel.stdout.split()[-1])
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return
+    os.kill(pid, signal.SIGKILL)  # never leave it behind, even when the test fails
+    pytest.fail(f"the lab (pid {pid}) should have ended with the interpreter that started it")
