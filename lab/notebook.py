@@ -27,7 +27,7 @@ import time
 import urllib.error
 import urllib.request
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
@@ -90,7 +90,7 @@ class _KernelLab:
     """The one lab a kernel runs (module state on purpose: a second ``show`` must find it)."""
 
     lab: BackgroundLab | None = None
-    exit_hook: bool = field(default=False)
+    exit_hook: bool = False
 
     def ensure(self, port: int | None) -> BackgroundLab:
         lab = self.lab
@@ -126,7 +126,8 @@ def show(
         lesson: The lesson's name (see ``robot-lab lessons``).
         width: Frame width [px], or a CSS length such as ``"100%"``.
         height: Frame height [px], or a CSS length.
-        port: Port of the kernel's lab; None picks a free one (a running lab is reused).
+        port: Port of the kernel's lab; None picks a free one. A running lab is reused
+            unless another port is asked for (it is then stopped and started there).
         **params: Parameter values, e.g. ``kp=40, gravity_compensation=True``; each must be in
             its range (``robot-lab run LESSON --list-params``).
 
