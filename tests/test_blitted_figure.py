@@ -81,3 +81,21 @@ def test_the_background_is_drawn_again_only_when_the_view_changes() -> None:
     image = figure_to_rgb(figure)
     assert len(draws) == 2, "a new view draws its background once"
     assert _differing_px(image, _full_draw(t, 1.0 * t, "", (-3.0, 3.0))) <= FRAME_CROSSING_PX
+
+
+def test_a_report_figure_that_is_dropped_is_freed_with_its_artists_and_background() -> None:
+    import gc
+    import weakref
+
+    from lab.lesson import run_lesson
+    from lessons import LESSONS
+
+    lesson = LESSONS["pid_terms"]
+    run = run_lesson(lesson, lesson.params_type(), duration_s=0.5)
+    figure = new_figure()
+    lesson.draw_report(figure, run)  # builds its artists and registers its blitter
+    figure_to_rgb(figure)  # keeps a background
+    dropped = weakref.ref(figure)
+    del figure
+    gc.collect()
+    assert dropped() is None, "a download's figure must not outlive its download"

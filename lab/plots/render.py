@@ -11,7 +11,6 @@ artists that change are drawn again — 7–10 ms instead of ~70 ms.
 from __future__ import annotations
 
 import io
-import weakref
 from collections.abc import Hashable, Sequence
 from typing import Any, Protocol
 
@@ -42,15 +41,36 @@ class Blitter(Protocol):
         """Mark the changing artists animated (skipped by a full draw) or not."""
 
 
-_BLITTERS: weakref.WeakKeyDictionary[Figure, Blitter] = weakref.WeakKeyDictionary()
+_STATE_ATTRIBUTE = "_robot_lab_state"
+
+
+def figure_state(figure: Figure) -> dict[str, Any]:
+    """A dict kept on the figure itself, for what a plot builds once per figure (its artists,
+    its blitter).
+
+    Not a module-level ``WeakKeyDictionary`` keyed by the figure: its values (artists, axes)
+    reference the figure, so such a cache keeps every figure alive forever — one leaked figure
+    and background per download. On the figure, the two go together. ``figure.clear()`` keeps
+    the dict: a cache must check that its axes are still the figure's.
+    """
+    state: dict[str, Any] | None = figure.__dict__.get(_STATE_ATTRIBUTE)
+    if state is None:
+        state = {}
+        setattr(figure, _STATE_ATTRIBUTE, state)
+    return state
+
+
+def _blitter_of(figure: Figure) -> Blitter | None:
+    blitter: Blitter | None = figure_state(figure).get("blitter")
+    return blitter
 
 
 def register_blitter(figure: Figure, blitter: Blitter | None) -> None:
     """Use ``blitter`` to rasterise ``figure`` from now on (None: back to full draws)."""
     if blitter is None:
-        _BLITTERS.pop(figure, None)
+        figure_state(figure).pop("blitter", None)
     else:
-        _BLITTERS[figure] = blitter
+        figure_state(figure)["blitter"] = blitter
 
 
 def _canvas(figure: Figure) -> FigureCanvasAgg:
@@ -63,7 +83,7 @@ def _canvas(figure: Figure) -> FigureCanvasAgg:
 def figure_to_rgb(figure: Figure) -> np.ndarray:
     """Rasterise to an (H, W, 3) uint8 array."""
     canvas = _canvas(figure)
-    blitter = _BLITTERS.get(figure)
+    blitter = _blitter_of(figure)
     if blitter is None:
         canvas.draw()
     else:
@@ -89,7 +109,7 @@ class _all_artists_drawn:
     """A full draw (save, export) skips animated artists: un-mark them for its duration."""
 
     def __init__(self, figure: Figure) -> None:
-        self._blitter = _BLITTERS.get(figure)
+        self._blitter = _blitter_of(figure)
 
     def __enter__(self) -> None:
         if self._blitter is not None:

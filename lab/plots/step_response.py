@@ -9,7 +9,6 @@ drawn again. The view is rounded out (10°, 2.5 N·m) so most slider changes kee
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +23,7 @@ from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 
 from lab.analysis.step_metrics import StepMetrics
-from lab.plots.render import register_blitter
+from lab.plots.render import figure_state, register_blitter
 from lab.sim.trace import Trace
 
 #: Colours of the controller terms (P, I, D, gravity feedforward).
@@ -88,9 +87,6 @@ class _Artists:
         for artist in self.changing():
             if artist.get_visible() and artist.axes is not None:
                 artist.axes.draw_artist(artist)
-
-
-_ARTISTS: weakref.WeakKeyDictionary[Figure, _Artists] = weakref.WeakKeyDictionary()
 
 
 def _build(figure: Figure, term_names: Sequence[str]) -> _Artists:
@@ -196,14 +192,15 @@ def draw_step_response(
         notes: Extra lines shown in the metrics box (e.g. challenge results).
     """
     names = tuple(trace.terms)
-    artists = _ARTISTS.get(figure)
+    state = figure_state(figure)
+    artists: _Artists | None = state.get("step_response")
     if (
         artists is None
         or tuple(artists.terms) != names
         or artists.angle_axes.figure is not figure
         or artists.angle_axes not in figure.axes
     ):
-        artists = _ARTISTS[figure] = _build(figure, names)
+        artists = state["step_response"] = _build(figure, names)
     t = trace.t_s
     q_deg = np.degrees(trace.q[:, joint])
     ref_deg = np.degrees(trace.q_ref[:, joint])
