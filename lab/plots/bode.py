@@ -18,14 +18,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Annotation, Text
 from matplotlib.ticker import NullLocator
 
 from lab.analysis.chirp import FrequencyResponseEstimate
 from lab.analysis.frequency_response import LoopMargins
 
 __all__ = [
+    "BodeChart",
     "BodeCurve",
     "bode_axes",
     "bode_layout",
@@ -75,97 +79,183 @@ def bode_axes(figure: Figure) -> tuple[Axes, Axes]:
     return magnitude, phase
 
 
+class BodeChart:
+    """A Bode chart built once on a (magnitude, phase) pair of axes and updated in place.
+
+    The curves' styles are fixed at construction; :meth:`update` sets their data, the margin
+    marks of the first curve and the measured points. Everything it changes is listed in
+    :attr:`changing` (in drawing order), for a blitted report; the 0 dB and −180° lines, the
+    labels and the grid are drawn once and stay.
+
+    Args:
+        magnitude, phase: The axes (sharing a log frequency axis).
+        styles: One curve per entry: its label, colour and line style (data is ignored).
+    """
+
+    def __init__(self, magnitude: Axes, phase: Axes, styles: Sequence[BodeCurve]) -> None:
+        self.magnitude, self.phase = magnitude, phase
+        self.styles = tuple((s.label, s.color, s.linestyle) for s in styles)
+        # The reference lines first: a full draw then layers everything as a blit does.
+        magnitude.axhline(0.0, color="k", lw=0.7)
+        phase.axhline(-180.0, color="k", lw=0.7)
+        self.gain_lines = [self._line(magnitude, s) for s in styles]
+        self.phase_lines = [self._line(phase, s) for s in styles]
+        self.gm_bar = magnitude.vlines([], [], [], color=MARGIN_COLOR, lw=2.5)
+        self.gc_line = magnitude.axvline(1.0, color=MARGIN_COLOR, lw=0.7, ls=":")
+        self.pm_bar = phase.vlines([], [], [], color=MARGIN_COLOR, lw=2.5)
+        self.pc_line = phase.axvline(1.0, color=MARGIN_COLOR, lw=0.7, ls=":")
+        self.measured = {
+            (axes, good): axes.semilogx(
+                [], [], "o", ms=4, ls="none", color=color, mfc=face, label=label
+            )[0]
+            for axes in (magnitude, phase)
+            for good, color, face, label in (
+                (True, MEASURED_COLOR, MEASURED_COLOR, "chirp (good)"),
+                (False, POOR_COLOR, "none", "chirp (flagged)"),
+            )
+        }
+        self.gm_text = _margin_text(magnitude, xytext=(4, 0), ha="left")
+        self.pm_text = _margin_text(phase, xytext=(-4, 0), ha="right")
+        magnitude.set_ylabel("magnitude [dB]")
+        phase.set_ylabel("phase [deg]")
+        phase.set_xlabel("frequency [Hz]")
+        for axes in (magnitude, phase):
+            axes.set_xscale("log")
+            # Decades only: a log axis' minor ticks are a third of its draw time.
+            axes.xaxis.set_minor_locator(NullLocator())
+            axes.grid(True, which="major", lw=0.4, alpha=0.6)
+
+    @staticmethod
+    def _line(axes: Axes, style: BodeCurve) -> Line2D:
+        kwargs = {"color": style.color, "ls": style.linestyle, "lw": 1.4, "label": style.label}
+        return axes.plot([], [], **kwargs)[0]  # type: ignore[arg-type]
+
+    @property
+    def changing(self) -> list[Artist]:
+        """The artists :meth:`update` changes, in drawing order (lines, bars, then texts)."""
+        return [
+            *self.gain_lines,
+            *self.phase_lines,
+            self.gm_bar,
+            self.gc_line,
+            self.pm_bar,
+            self.pc_line,
+            *self.measured.values(),
+            self.gm_text,
+            self.pm_text,
+        ]
+
+    def legend_handles(self, axes: Axes) -> list[Artist]:
+        """The curves and (if drawn) the measured points of ``axes``, for its legend."""
+        curves = self.gain_lines if axes is self.magnitude else self.phase_lines
+        points = [line for (on, _), line in self.measured.items() if on is axes]
+        return [*curves, *(line for line in points if line.get_visible())]
+
+    def update(
+        self,
+        curves: Sequence[BodeCurve],
+        margins: LoopMargins | None = None,
+        measured: FrequencyResponseEstimate | None = None,
+    ) -> None:
+        """Show ``curves`` (styled as at construction; the first is the reference for margins
+        and phase alignment), the margins of the first curve and the measured points."""
+        for curve, gain_line, phase_line in zip(
+            curves, self.gain_lines, self.phase_lines, strict=True
+        ):
+            with np.errstate(divide="ignore"):  # |L| = 0 is −inf dB: not drawn
+                gain_line.set_data(curve.frequency_hz, 20 * np.log10(np.abs(curve.response)))
+            phase_line.set_data(curve.frequency_hz, unwrapped_phase_deg(curve.response))
+        reference = curves[0] if curves else None
+        self._show_gain_margin(margins)
+        self._show_phase_margin(reference, margins)
+        self._show_measured(reference, measured)
+
+    def _show_gain_margin(self, margins: LoopMargins | None) -> None:
+        """A bar from |L| up to 0 dB at the phase crossover (none without one)."""
+        f_pc = margins.phase_crossover_hz if margins is not None else math.nan
+        gm_db = margins.gain_margin_db if margins is not None else math.nan
+        visible = math.isfinite(f_pc) and math.isfinite(gm_db)
+        for artist in (self.gm_bar, self.gm_text, self.pc_line):
+            artist.set_visible(visible)
+        if visible:
+            self.gm_bar.set_segments([[(f_pc, -gm_db), (f_pc, 0.0)]])
+            self.gm_text.xy = (f_pc, -gm_db / 2)
+            self.gm_text.set_text(f"GM {gm_db:.1f} dB\n@ {f_pc:.3g} Hz")
+            self.pc_line.set_xdata([f_pc, f_pc])
+
+    def _show_phase_margin(self, curve: BodeCurve | None, margins: LoopMargins | None) -> None:
+        """A bar from −180° (mod 360°) up to ∠L at the gain crossover (none without one)."""
+        f_gc = margins.gain_crossover_hz if margins is not None else math.nan
+        pm_deg = margins.phase_margin_deg if margins is not None else math.nan
+        visible = curve is not None and math.isfinite(f_gc) and math.isfinite(pm_deg)
+        for artist in (self.pm_bar, self.pm_text, self.gc_line):
+            artist.set_visible(visible)
+        if visible and curve is not None:
+            at = float(_phase_near(curve, np.array(f_gc)))
+            floor = at - pm_deg  # the −180° (mod 360°) line under the curve
+            self.pm_bar.set_segments([[(f_gc, floor), (f_gc, at)]])
+            self.pm_text.xy = (f_gc, (floor + at) / 2)
+            self.pm_text.set_text(f"PM {pm_deg:.1f}°\n@ {f_gc:.3g} Hz")
+            self.gc_line.set_xdata([f_gc, f_gc])
+
+    def _show_measured(
+        self, curve: BodeCurve | None, measured: FrequencyResponseEstimate | None
+    ) -> None:
+        """Good points filled, flagged ones hollow, the phase put on the curve's branch."""
+        for line in self.measured.values():
+            line.set_visible(False)
+        if measured is None or curve is None:
+            return
+        f = measured.frequency_hz
+        inside = (f >= curve.frequency_hz[0]) & (f <= curve.frequency_hz[-1])
+        gain = 20 * np.log10(np.abs(measured.open_loop))
+        raw = np.degrees(np.angle(measured.open_loop))
+        # Phase is only known mod 360°: show each point on the model's branch.
+        reference = np.where(inside, _phase_near(curve, np.where(inside, f, 1.0)), 0.0)
+        aligned = raw + 360.0 * np.round((reference - raw) / 360.0)
+        for good, mask in ((True, measured.good & inside), (False, ~measured.good & inside)):
+            for axes, values in ((self.magnitude, gain), (self.phase, aligned)):
+                line = self.measured[(axes, good)]
+                line.set_data(f[mask], values[mask])
+                line.set_visible(bool(np.any(mask)))
+
+
+def _margin_text(axes: Axes, xytext: tuple[float, float], ha: str) -> Annotation:
+    return axes.annotate(
+        "",
+        (1.0, 0.0),
+        xytext=xytext,
+        textcoords="offset points",
+        color=MARGIN_COLOR,
+        fontsize=7,
+        va="center",
+        ha=ha,
+    )
+
+
 def draw_bode(
     magnitude: Axes,
     phase: Axes,
     curves: Sequence[BodeCurve],
     margins: LoopMargins | None = None,
     measured: FrequencyResponseEstimate | None = None,
-) -> None:
+) -> BodeChart:
     """Draw ``curves`` (the first is the reference for margins and phase alignment), the
-    margins of the first curve and the measured points."""
-    for curve in curves:
-        kwargs = {"color": curve.color, "ls": curve.linestyle, "lw": 1.4, "label": curve.label}
-        with np.errstate(divide="ignore"):  # |L| = 0 is −inf dB: not drawn
-            gain_db = 20 * np.log10(np.abs(curve.response))
-        magnitude.semilogx(curve.frequency_hz, gain_db, **kwargs)
-        phase.semilogx(curve.frequency_hz, unwrapped_phase_deg(curve.response), **kwargs)
-    magnitude.axhline(0.0, color="k", lw=0.7)
-    phase.axhline(-180.0, color="k", lw=0.7)
-    if margins is not None and curves:
-        _mark_margins(magnitude, phase, curves[0], margins)
-    if measured is not None and curves:
-        _draw_measured(magnitude, phase, curves[0], measured)
-    magnitude.set_ylabel("magnitude [dB]")
-    phase.set_ylabel("phase [deg]")
-    phase.set_xlabel("frequency [Hz]")
+    margins of the first curve and the measured points, with a legend, on autoscaled axes;
+    returns the chart (to update in place)."""
+    chart = BodeChart(magnitude, phase, curves)
+    chart.update(curves, margins, measured)
     for axes in (magnitude, phase):
-        # Decades only: a log axis' minor ticks are a third of its draw time.
-        axes.xaxis.set_minor_locator(NullLocator())
-        axes.grid(True, which="major", lw=0.4, alpha=0.6)
-    magnitude.legend(loc="lower left", fontsize=7)
+        axes.relim(visible_only=True)
+        axes.autoscale_view()
+    magnitude.legend(handles=chart.legend_handles(magnitude), loc="lower left", fontsize=7)
+    return chart
 
 
-def _phase_near(curve: BodeCurve, frequency_hz: float) -> float:
+def _phase_near(curve: BodeCurve, frequency_hz: np.ndarray) -> np.ndarray:
     """The reference curve's unwrapped phase at ``frequency_hz`` [deg]."""
-    return float(np.interp(np.log(frequency_hz), np.log(curve.frequency_hz), _phase(curve)))
-
-
-def _phase(curve: BodeCurve) -> np.ndarray:
-    return unwrapped_phase_deg(curve.response)
-
-
-def _mark_margins(magnitude: Axes, phase: Axes, curve: BodeCurve, margins: LoopMargins) -> None:
-    f_pc, f_gc = margins.phase_crossover_hz, margins.gain_crossover_hz
-    if math.isfinite(f_pc) and math.isfinite(margins.gain_margin_db):
-        magnitude.vlines(f_pc, -margins.gain_margin_db, 0.0, color=MARGIN_COLOR, lw=2.5)
-        magnitude.annotate(
-            f"GM {margins.gain_margin_db:.1f} dB\n@ {f_pc:.3g} Hz",
-            (f_pc, -margins.gain_margin_db / 2),
-            xytext=(4, 0),
-            textcoords="offset points",
-            color=MARGIN_COLOR,
-            fontsize=7,
-            va="center",
-        )
-        phase.axvline(f_pc, color=MARGIN_COLOR, lw=0.7, ls=":")
-    if math.isfinite(f_gc) and math.isfinite(margins.phase_margin_deg):
-        at = _phase_near(curve, f_gc)
-        floor = at - margins.phase_margin_deg  # the −180° (mod 360°) line under the curve
-        phase.vlines(f_gc, floor, at, color=MARGIN_COLOR, lw=2.5)
-        phase.annotate(
-            f"PM {margins.phase_margin_deg:.1f}°\n@ {f_gc:.3g} Hz",
-            (f_gc, (floor + at) / 2),
-            xytext=(-4, 0),
-            textcoords="offset points",
-            color=MARGIN_COLOR,
-            fontsize=7,
-            va="center",
-            ha="right",
-        )
-        magnitude.axvline(f_gc, color=MARGIN_COLOR, lw=0.7, ls=":")
-
-
-def _draw_measured(
-    magnitude: Axes, phase: Axes, curve: BodeCurve, measured: FrequencyResponseEstimate
-) -> None:
-    f = measured.frequency_hz
-    inside = (f >= curve.frequency_hz[0]) & (f <= curve.frequency_hz[-1])
-    gain = 20 * np.log10(np.abs(measured.open_loop))
-    raw = np.degrees(np.angle(measured.open_loop))
-    # Phase is only known mod 360°: show each point on the model's branch.
-    reference = np.array(
-        [_phase_near(curve, x) if ok else 0.0 for x, ok in zip(f, inside, strict=True)]
-    )
-    aligned = raw + 360.0 * np.round((reference - raw) / 360.0)
-    good = measured.good
-    for mask, style in (
-        (good & inside, {"color": MEASURED_COLOR, "mfc": MEASURED_COLOR, "label": "chirp (good)"}),
-        (~good & inside, {"color": POOR_COLOR, "mfc": "none", "label": "chirp (flagged)"}),
-    ):
-        if np.any(mask):
-            magnitude.semilogx(f[mask], gain[mask], "o", ms=4, ls="none", **style)  # type: ignore[arg-type]
-            phase.semilogx(f[mask], aligned[mask], "o", ms=4, ls="none", **style)  # type: ignore[arg-type]
+    phase = unwrapped_phase_deg(curve.response)
+    return np.interp(np.log(frequency_hz), np.log(curve.frequency_hz), phase)
 
 
 def draw_nyquist(
@@ -268,6 +358,6 @@ def _empty(axes: Axes) -> None:
     axes.relim()
 
 
-def heading(axes: Axes, text: str) -> None:
+def heading(axes: Axes, text: str) -> Text:
     """A title drawn as plain text (``set_title`` re-measures every tick label to place itself)."""
-    axes.text(0.0, 1.015, text, transform=axes.transAxes, fontsize=8.5, va="bottom")
+    return axes.text(0.0, 1.015, text, transform=axes.transAxes, fontsize=8.5, va="bottom")

@@ -25,6 +25,7 @@ from lab.controllers.pid import PidGains, PidOptions
 from lab.lesson import joint_step_keys
 from lab.parameters import choice, slider, toggle
 from lab.plots.bode import (
+    BodeCurve,
     unwrapped_phase_deg,
 )
 from lab.results import flattened
@@ -246,12 +247,19 @@ def cached_margins(loop: LoopModel) -> LoopMargins:
 
 
 def model_step(params: Params, n_samples: int) -> np.ndarray:
-    """The sampled model's true-angle deviation [rad] after a step of ``step_rad`` at k = 0."""
-    loop = loop_of(params)
+    """The sampled model's true-angle deviation [rad] after a step of ``step_rad`` at k = 0
+    (read only: cached, since the run's metrics and its report both ask for it)."""
+    return _model_step(loop_of(params), params.step_rad, n_samples)
+
+
+@functools.lru_cache(maxsize=16)
+def _model_step(loop: LoopModel, step_rad: float, n_samples: int) -> np.ndarray:
     delay = loop.plant.delay_periods
     with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop's step blows up
-        measured = loop.step_response(n_samples + delay, params.step_rad)
-    return measured[delay:]
+        measured = loop.step_response(n_samples + delay, step_rad)
+    deviation = measured[delay:]
+    deviation.flags.writeable = False
+    return deviation
 
 
 # -- measuring -----------------------------------------------------------------------------------
@@ -322,6 +330,22 @@ def _model_phase_deg(loop: LoopModel, frequency_hz: np.ndarray) -> np.ndarray:
 
 def chart_grid_hz() -> np.ndarray:
     return np.geomspace(*CHART_RANGE_HZ, 400)
+
+
+@functools.lru_cache(maxsize=16)  # the chart of a loop a slider other than the loop's moved
+def chart_curves(sampled: LoopModel, textbook: LoopModel) -> tuple[BodeCurve, BodeCurve, BodeCurve]:
+    """The chart's curves (read only): L of the sampled and of the textbook loop, and the
+    sampled loop's T, on :func:`chart_grid_hz`."""
+    grid = chart_grid_hz()
+    omega = 2 * np.pi * grid
+    curves = (
+        BodeCurve(grid, sampled.open_loop(omega), "L, sampled model"),
+        BodeCurve(grid, textbook.open_loop(omega), "L, textbook", "0.45", "--"),
+        BodeCurve(grid, sampled.closed_loop(omega), "T (closed loop)", "#2ca02c", ":"),
+    )
+    for curve in curves:
+        curve.response.flags.writeable = False
+    return curves
 
 
 def measure(
