@@ -71,11 +71,10 @@ import math
 
 import mujoco
 import numpy as np
-from matplotlib.figure import Figure
 
 from lab.controllers.gravity import OperatingPointPid
 from lab.controllers.pid import PidOptions
-from lab.lesson import Challenge, Lesson, LessonRun
+from lab.lesson import Challenge, Lesson
 from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 from lab.tuning import (
@@ -100,6 +99,7 @@ from lessons.ziegler_nichols.model import (
     rule_gains,
     ultimate_model,
 )
+from lessons.ziegler_nichols.report import draw_report
 
 # -- the live arm --------------------------------------------------------------------------------
 
@@ -224,38 +224,6 @@ CHALLENGES = (
         _quarter_decay,
     ),
 )
-
-
-def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """The live step (angle and torque) and the rules' gains from the model's Ku, Tu."""
-    p, m, trace = run.params, run.metrics, run.result.trace
-    figure.clear()  # the server reuses one figure per lesson
-    angle, torque = figure.subplots(2, 1, sharex=True)
-    angle.plot(trace.t_s, trace.q_ref[:, 0], "k--", lw=1, label="reference")
-    angle.plot(trace.t_s, trace.q[:, 0], label="q")
-    angle.set_ylabel("angle [rad]")
-    mode = f"relay ±{p.relay_amplitude_nm:g} N·m" if p.live_relay else p.rule
-    angle.set_title(f"{mode}: Ku = {m.ku_model:.3g} N·m/rad, Tu = {m.tu_model:.3g} s (model)")
-    angle.legend(loc="lower right", fontsize=8)
-    torque.plot(trace.t_s, trace.tau[:, 0], color="tab:red")
-    torque.set_ylabel("torque [N·m]")
-    torque.set_xlabel("time [s]")
-    lines = [
-        f"{rule:14s} kp {g.kp:.3g}  ki {g.ki:.3g}  kd {g.kd:.3g}" for rule, g in m.gains.items()
-    ]
-    passed = sum(c.passed for c in run.challenges)
-    response = m.response
-    lines.append(f"decay ratio {response.decay_ratio:.2f}, peak ratio {response.peak_ratio:.2f}")
-    lines.append(f"challenges {passed}/{len(run.challenges)} passed")
-    angle.text(
-        0.01,
-        0.98,
-        "\n".join(lines),
-        transform=angle.transAxes,
-        va="top",
-        fontsize=7,
-        family="monospace",
-    )
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(
