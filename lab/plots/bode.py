@@ -8,6 +8,8 @@ past too fast) hollow grey, so a student sees at once which ones to trust. Nyqui
 the complex plane with the −1 point.
 
 Everything is drawn on given axes of a :class:`matplotlib.figure.Figure`, never through pyplot.
+A :class:`BodeChart` is built once and updated in place (a report on the slider-to-plot path
+blits it: it lists the artists an update changes).
 """
 
 from __future__ import annotations
@@ -94,7 +96,6 @@ class BodeChart:
 
     def __init__(self, magnitude: Axes, phase: Axes, styles: Sequence[BodeCurve]) -> None:
         self.magnitude, self.phase = magnitude, phase
-        self.styles = tuple((s.label, s.color, s.linestyle) for s in styles)
         # The reference lines first: a full draw then layers everything as a blit does.
         magnitude.axhline(0.0, color="k", lw=0.7)
         phase.axhline(-180.0, color="k", lw=0.7)

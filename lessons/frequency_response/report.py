@@ -2,8 +2,9 @@
 
 It is on the slider-to-plot path, so its artists are built once per figure and then only
 updated, and the figure is blitted (:class:`~lab.plots.render.BlittedFigure`): the Bode axes
-keep fixed limits, the step's are rounded out to its tick spacing, so most slider changes
-redraw only the curves and texts over a stored background.
+keep fixed limits and the step is shown on a scale of its size, so most slider changes redraw
+only the curves and the texts that changed over a stored background. Text is most of what a
+blit costs, so the legends and the metrics' labels sit outside the curves, in the background.
 """
 
 from __future__ import annotations
