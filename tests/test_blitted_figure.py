@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
+import pytest
 from matplotlib.figure import Figure
 
+from lab.lesson import run_lesson
 from lab.plots.render import BlittedFigure, figure_to_rgb, new_figure, register_blitter
+from lessons import LESSONS
 
 #: Pixels a blitted image may differ by from a full draw: where a curve crosses the axes' frame,
 #: blitting draws the curve over the frame, a full draw the frame over the curve.
@@ -83,19 +89,16 @@ def test_the_background_is_drawn_again_only_when_the_view_changes() -> None:
     assert _differing_px(image, _full_draw(t, 1.0 * t, "", (-3.0, 3.0))) <= FRAME_CROSSING_PX
 
 
-def test_a_report_figure_that_is_dropped_is_freed_with_its_artists_and_background() -> None:
-    import gc
-    import weakref
-
-    from lab.lesson import run_lesson
-    from lessons import LESSONS
-
-    lesson = LESSONS["pid_terms"]
-    run = run_lesson(lesson, lesson.params_type(), duration_s=0.5)
+@pytest.mark.parametrize("name", list(LESSONS))
+def test_a_report_figure_that_is_dropped_is_freed_with_its_artists_and_background(
+    name: str,
+) -> None:
+    lesson = LESSONS[name]
+    run = run_lesson(lesson, lesson.params_type())
     figure = new_figure()
-    lesson.draw_report(figure, run)  # builds its artists and registers its blitter
+    lesson.draw_report(figure, run)  # builds its artists, may register a blitter
     figure_to_rgb(figure)  # keeps a background
     dropped = weakref.ref(figure)
     del figure
     gc.collect()
-    assert dropped() is None, "a download's figure must not outlive its download"
+    assert dropped() is None, f"{name}: a download's figure must not outlive its download"

@@ -15,7 +15,6 @@ blits it: it lists the artists an update changes).
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,6 +28,7 @@ from matplotlib.ticker import NullLocator
 
 from lab.analysis.chirp import FrequencyResponseEstimate
 from lab.analysis.frequency_response import LoopMargins
+from lab.plots.render import figure_state
 
 __all__ = [
     "BodeChart",
@@ -319,18 +319,14 @@ def draw_bode_figure(
     return magnitude, phase
 
 
-#: The axes :func:`bode_layout` made for each figure: a figure drawn again is emptied and
-#: redrawn, not rebuilt (new log axes cost ~100 ms of ticks on every redraw).
-_LAYOUTS: weakref.WeakKeyDictionary[Figure, dict[str, Axes]] = weakref.WeakKeyDictionary()
-
-
 def bode_layout(figure: Figure, right: str) -> dict[str, Axes]:
     """Axes ``"magnitude"`` over ``"phase"`` on the left and ``right`` (e.g. ``"step"``) beside
     them, at fixed margins (a constrained layout re-measures every tick label: ~150 ms).
 
-    A figure given again gets the same axes back, emptied of their data, legends and texts.
+    A figure given again gets the same axes back, emptied of their data, legends and texts
+    (kept on the figure: new log axes cost ~100 ms of ticks on every redraw).
     """
-    axes = _LAYOUTS.get(figure)
+    axes = figure_state(figure).get("bode_layout")
     if axes is not None and right in axes and all(a in figure.axes for a in axes.values()):
         for each in axes.values():
             _empty(each)
@@ -345,7 +341,7 @@ def bode_layout(figure: Figure, right: str) -> dict[str, Axes]:
     phase = figure.add_subplot(grid[1, 0], sharex=magnitude)
     magnitude.tick_params(labelbottom=False)
     axes = {"magnitude": magnitude, "phase": phase, right: figure.add_subplot(grid[:, 1])}
-    _LAYOUTS[figure] = axes
+    figure_state(figure)["bode_layout"] = axes
     return axes
 
 

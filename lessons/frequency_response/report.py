@@ -10,7 +10,6 @@ blit costs, so the legends and the metrics' labels sit outside the curves, in th
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -32,7 +31,7 @@ from lab.plots.bode import (
     bode_layout,
     heading,
 )
-from lab.plots.render import BlittedFigure, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter
 from lab.plots.step_response import settled_note, settling_text
 from lessons.frequency_response.model import (
     CHART_RANGE_HZ,
@@ -209,9 +208,6 @@ class _Report:
         return all(axes in self.figure.axes for axes in self.axes.values())
 
 
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
-
-
 def _build(figure: Figure) -> _Report:
     axes = bode_layout(figure, "step")
     bode = BodePair.build(axes["magnitude"], axes["phase"])
@@ -243,9 +239,9 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
 
     A figure drawn by this function before is updated in place (fast); any other is rebuilt.
     """
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("frequency_response_report")
     if report is None or not report.is_current():
-        report = _REPORTS[figure] = _build(figure)
+        report = figure_state(figure)["frequency_response_report"] = _build(figure)
     p, m = run.params, run.metrics
     margins = m.margins
     report.bode.update(p, m.chirp.estimate)

@@ -11,7 +11,6 @@ most slider changes keep the background.
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +23,7 @@ from matplotlib.transforms import offset_copy
 
 from lab.controllers.pid import PidGains
 from lab.lesson import LessonRun
-from lab.plots.render import BlittedFigure, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter
 from lessons.ziegler_nichols.model import RULES, Metrics, Params
 
 #: The plots' right edge and the table's left edge [figure fraction].
@@ -65,9 +64,6 @@ class _Report:
 
     def is_current(self) -> bool:
         return self.angle in self.figure.axes and self.torque in self.figure.axes
-
-
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
 
 
 def _build(figure: Figure) -> _Report:
@@ -119,9 +115,9 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
 
     A figure drawn by this function before is updated in place (fast); any other is rebuilt.
     """
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("ziegler_nichols_report")
     if report is None or not report.is_current():
-        report = _REPORTS[figure] = _build(figure)
+        report = figure_state(figure)["ziegler_nichols_report"] = _build(figure)
     p, m, trace = run.params, run.metrics, run.result.trace
     t, q_ref, q, tau = trace.t_s, trace.q_ref[:, 0], trace.q[:, 0], trace.tau[:, 0]
     report.q_ref.set_data(t, q_ref)
