@@ -7,6 +7,7 @@ from typing import Any
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lessons import (
+    computed_torque,
     frequency_response,
     impedance_admittance,
     lqr,
@@ -25,6 +26,8 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         pole_placement.LESSON,
         lqr.LESSON,
         lqr_arm2.LESSON,
+        computed_torque.ARM2_LESSON,
+        computed_torque.ARM7_LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )

@@ -255,6 +255,24 @@ class Simulation:
         configured = (config if config is not None else self._config).disturbances
         self._external.set((*configured, *self._live))
 
+    def set_plant_inertia(self, model: mujoco.MjModel) -> None:
+        """Give the plant the bodies' masses and inertial frames of ``model`` (the same arm,
+        e.g. :func:`lab.dynamics.with_payload` of :attr:`nominal_model`): a payload the
+        controller does not know. Kept by :meth:`reset`; the state carries over.
+
+        Raises:
+            LabError: If ``model`` has a different number of bodies.
+        """
+        if model.nbody != self.model.nbody:
+            raise LabError(
+                f"the plant has {self.model.nbody} bodies, the given model {model.nbody}"
+            )
+        for name in ("body_mass", "body_ipos", "body_inertia", "body_iquat"):
+            getattr(self.model, name)[:] = getattr(model, name)
+        # Re-derive what the compiler computes from them (on scratch data: ours is the state).
+        mujoco.mj_setConst(self.model, mujoco.MjData(self.model))
+        self._nominal_body_mass = self.model.body_mass.copy()
+
     # -- controller ----------------------------------------------------------------------------
 
     @property

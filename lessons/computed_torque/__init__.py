@@ -1,0 +1,345 @@
+"""Computed torque: tracking a moving trajectory with a model of the arm.
+
+## Learning goals
+* See why a PD law, even with gravity compensated, **lags** a moving trajectory, and why the lag
+  grows with the speed: nothing in it anticipates the acceleration the trajectory asks for.
+* Cancel the arm's dynamics with its model (**computed torque**, feedback linearization) and
+  see every joint's error obey one linear equation you choose, ë + Kd ė + Kp e = 0.
+* Break the model (a mass error, an unknown payload) and see the cancellation fail; add the
+  **robust term** and trade tracking for chattering with its boundary layer.
+
+## The arm and the cancellation
+An arm of n joints obeys
+
+    M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
+
+(M the inertia, C q̇ the Coriolis and centrifugal torques, g gravity; the plant also has a
+little joint damping b q̇ that no law here models). With the tracking error e = q_d − q the
+four laws are
+
+    pd_gravity        τ = Kp' e + Kd' ė + ĝ(q)
+    pd_feedforward    τ = Kp' e + Kd' ė + M̂(q) q̈_d + Ĉ(q, q̇) q̇_d + ĝ(q)      (Paden–Panja PD+)
+    computed_torque   τ = M̂(q) (q̈_d + Kd ė + Kp e) + Ĉ(q, q̇) q̇ + ĝ(q)
+    robust            τ = M̂(q) (q̈_d + Kd ė + Kp e + u_r) + Ĉ(q, q̇) q̇ + ĝ(q)
+
+With a perfect model (M̂ = M, Ĉ = C, ĝ = g) computed torque leaves M (q̈_d − q̈ + Kd ė + Kp e)
+= 0: since M is invertible, **every joint's error obeys ë + Kd ė + Kp e = 0**, decoupled
+from the others and from the trajectory. Kp sets its natural frequency ωn = √Kp [rad/s] and
+**Kd = 2√Kp** makes it critically damped (ζ = Kd / 2√Kp = 1): the fastest return without
+overshoot. The report draws that prediction (dashed) from each joint's e(0), ė(0).
+
+**The gains' units.** Kp [1/s²] and Kd [1/s] are the error dynamics you ask for, for every law.
+Computed torque multiplies them by M̂(q) itself; the PD laws need torques, so they use
+Kp' = Kp·M̂_jj and Kd' = Kd·M̂_jj [N·m/rad, N·m·s/rad] with M̂_jj each joint's own inertia at
+the home pose (printed in the report): the same dynamics for a lone joint of constant inertia.
+
+## The robust term (Spong; Slotine–Li)
+With a model error the loop becomes ë + Kd ė + Kp e = −η, η the acceleration the model gets
+wrong. The robust term u_r = ρ sat(s/φ) on the sliding variable s = ė + Λ e pushes back: if
+|η| ≤ ρ every s enters the boundary layer |s| ≤ φ and stays. With Λ = √Kp (a root of
+λ² − Kd λ + Kp = 0) the loop on s is first order, ṡ = −K s − ρ sat(s/φ) − η with K = Kd − Λ.
+A thin layer (small φ) tracks tightly but switches hard — **chattering**, the torque's power at
+high frequency; sampled every h the layer holds only while (K + ρ/φ) h < 2. Spong's form uses
+u_r = −ρ w/‖w‖ with w = Bᵀ P ẽ instead of the per-joint saturation.
+
+## What to try
+1. Start here: computed torque on the circle with a perfect model. The errors (solid) sit on
+   the dashed prediction ë + Kd ė + Kp e = 0: the initial error dies out, then the error stays
+   near zero while the arm goes round (the small rest is the joints' damping).
+2. Switch the controller to **pd_gravity** with the same Kp: the tool now lags the circle by
+   centimetres. Raise **speed** to 2: the lag grows. Try **pd_feedforward**: the feed-forward
+   M̂ q̈_d takes most of it back.
+3. Back on computed torque, set the **model mass error** to 30 % or a **payload** of 1 kg: the
+   error no longer follows the prediction. Pick **robust** and raise ρ until the error shrinks;
+   then shrink the boundary layer φ and watch the chattering number (and the torque) grow.
+4. Turn on **compare the four laws** to run all of them on the same trajectory and plant
+   (headless `robot-lab run computed_torque --json` does it by default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import mujoco
+from matplotlib.figure import Figure
+
+from lab.dynamics import believed_model
+from lab.lesson import (
+    Challenge,
+    Lesson,
+    LessonRun,
+    LiveScope,
+    ScopeSeries,
+    SweepRange,
+)
+from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
+from lessons.computed_torque import controllers, report
+from lessons.computed_torque.arms import (
+    ARM2,
+    ARM7,
+    Arm,
+    arm_model,
+    motion_end_s,
+    run_duration_s,
+)
+from lessons.computed_torque.controllers import build_simulation, pd_torque_gains
+from lessons.computed_torque.model import (
+    CONTROLLERS,
+    Metrics,
+    Params,
+    Tracking,
+    error_step,
+    tracking,
+)
+
+__all__ = ["ARM2_LESSON", "ARM7_LESSON", "Metrics", "Params", "Tracking", "make_lesson"]
+
+
+def compare(
+    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+) -> dict[str, Tracking]:
+    """Every law's tracking on the same trajectory and plant (the run given is the chosen law's;
+    the three others run until the motion ends or as long as it did)."""
+    model = arm_model(arm.model_file)
+    trace = result.trace
+    ran_s = float(trace.t_s[-1]) + 0.001 if len(trace) else 0.0
+    duration = min(motion_end_s(arm, params.trajectory, params.speed) + 0.01, ran_s)
+    compared: dict[str, Tracking] = {}
+    others = [law for law in CONTROLLERS if law != params.controller]
+    for law in CONTROLLERS:
+        if law == params.controller:
+            compared[law] = tracking(arm, params, result)
+            continue
+        varied = dataclasses.replace(params, controller=law, compare_on_sim=False)
+        if duration > 0:
+            run = build_simulation(arm, model, varied).run(duration)
+            compared[law] = tracking(arm, varied, run)
+        else:
+            compared[law] = Tracking.not_measured()
+        if progress is not None:
+            progress((others.index(law) + 1) / len(others))
+    return compared
+
+
+def measure(
+    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+) -> Metrics:
+    """This run's tracking and error step; with ``compare_on_sim`` every law's tracking."""
+    pd_gains = pd_torque_gains(arm, _believed(arm, params.mass_error_pct), params)
+    comparison = compare(arm, params, result, progress) if params.compare_on_sim else {}
+    return Metrics(
+        step=error_step(arm, params, result),
+        tracking=tracking(arm, params, result),
+        pd_kp_nm_rad=tuple(float(k) for k in pd_gains.kp),  # type: ignore[union-attr]
+        comparison=comparison,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _believed(arm: Arm, mass_error_pct: float) -> mujoco.MjModel:
+    return believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
+
+
+# -- challenges ------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Thresholds:
+    """The challenges' numbers for one arm (chosen from measurements: see the tests).
+
+    Attributes:
+        model_error_pct: The smallest |mass error| the model-error challenge needs [%] …
+        computed_tool_mm: … where computed torque must keep the tool within this [mm].
+        payload_kg: The smallest unknown payload the robust challenge needs [kg] …
+        robust_tool_mm: … where the robust law must keep the tool within this [mm] …
+        robust_chattering: … with the chattering below this [N²·m²].
+        lag_factor: PD + gravity's tool error over computed torque's, at speed 2.
+    """
+
+    model_error_pct: float
+    computed_tool_mm: float
+    payload_kg: float
+    robust_tool_mm: float
+    robust_chattering: float
+    lag_factor: float
+
+
+def make_challenges(thresholds: Thresholds) -> tuple[Challenge[Params, Metrics], ...]:
+    t = thresholds
+
+    def on_circle(params: Params) -> bool:
+        return params.trajectory == "circle" and params.speed >= 1.0
+
+    def model_error_tolerated(params: Params, metrics: Metrics) -> bool:
+        return (
+            on_circle(params)
+            and params.controller == "computed_torque"
+            and params.payload_kg == 0
+            and abs(params.mass_error_pct) >= t.model_error_pct
+            and metrics.tracking.max_tool_error_m < t.computed_tool_mm / 1e3
+        )
+
+    def robust_and_quiet(params: Params, metrics: Metrics) -> bool:
+        return (
+            on_circle(params)
+            and params.controller == "robust"
+            and params.payload_kg >= t.payload_kg
+            and metrics.tracking.max_tool_error_m < t.robust_tool_mm / 1e3
+            and metrics.tracking.chattering < t.robust_chattering
+        )
+
+    def feedforward_pays(params: Params, metrics: Metrics) -> bool:
+        compared = metrics.comparison
+        if not ({"pd_gravity", "computed_torque"} <= set(compared)):
+            return False
+        pd, ct = compared["pd_gravity"], compared["computed_torque"]
+        return (
+            params.trajectory == "circle"
+            and params.speed >= 2.0
+            and pd.max_tool_error_m > t.lag_factor * ct.max_tool_error_m
+        )
+
+    return (
+        Challenge(
+            "model_error_tolerated",
+            "A wrong model, still on the circle",
+            f"computed torque on the circle (speed ≥ 1, no payload) with a mass error of at "
+            f"least {t.model_error_pct:g} % keeps the tool within {t.computed_tool_mm:g} mm",
+            model_error_tolerated,
+        ),
+        Challenge(
+            "robust_and_quiet",
+            "Robust without chattering",
+            f"the robust law on the circle (speed ≥ 1) carrying an unknown payload of at least "
+            f"{t.payload_kg:g} kg keeps the tool within {t.robust_tool_mm:g} mm and the "
+            f"chattering below {t.robust_chattering:g} N²·m²",
+            robust_and_quiet,
+        ),
+        Challenge(
+            "feedforward_pays",
+            "What the model buys",
+            f"on the circle at speed 2, with the comparison on, PD + gravity's tool error is more "
+            f"than {t.lag_factor:g}× computed torque's with the same Kp, Kd",
+            feedforward_pays,
+        ),
+    )
+
+
+# -- the live scope --------------------------------------------------------------------------------
+
+
+def make_scope(joint: int) -> LiveScope:
+    def sample(simulation: Simulation) -> tuple[float, ...]:
+        q = simulation.data.qpos[simulation.qpos_index]
+        q_ref = simulation.reference.position_rad(simulation.time_s)
+        error = 1e3 * float(q_ref[joint] - q[joint])
+        return (error, float(simulation.tau_nm[joint]))
+
+    return LiveScope(
+        series=(
+            ScopeSeries(f"e{joint + 1} [mrad]", "left", "#ff7f0e"),
+            ScopeSeries(f"τ{joint + 1} [N·m]", "right", "#111111"),
+        ),
+        sample=sample,
+        left_label=f"joint {joint + 1} error [mrad]",
+        right_label="torque [N·m]",
+        left_min_span=2.0,
+    )
+
+
+def divergence_hint(params: Params) -> str:
+    if params.controller == "robust":
+        return "Widen the boundary layer φ or lower ρ: (Kd − Λ + ρ/φ)·1 ms must stay below 2."
+    return "Lower Kp (the sampled loop needs √Kp well below 1000 rad/s) or raise the torque limit."
+
+
+def make_lesson(
+    arm: Arm,
+    name: str,
+    title: str,
+    thresholds: Thresholds,
+    camera_position: tuple[float, float, float],
+    camera_look_at: tuple[float, float, float],
+) -> Lesson[Params, Metrics]:
+    """One arm's lesson: everything but the arm, the camera and the thresholds is shared."""
+
+    def draw(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+        report.draw_report(arm, figure, run)
+
+    def measure_arm(
+        params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+    ) -> Metrics:
+        return measure(arm, params, result, progress)
+
+    return Lesson(
+        name=name,
+        title=title,
+        summary=f"Trajectory tracking on the {arm.model_file.removesuffix('.xml')}: PD + gravity, "
+        "PD+, computed torque and its robust term, with a model error.",
+        narrative=__doc__ or "",
+        params_type=Params,
+        model_file=arm.model_file,
+        duration_s=run_duration_s(arm),
+        build_simulation=functools.partial(build_simulation, arm),
+        apply_params=functools.partial(controllers.apply_params, arm),
+        measure=measure_arm,
+        challenges=make_challenges(thresholds),
+        draw_report=draw,
+        sweep_metrics=(
+            ("rms_error_rad", "largest per-joint RMS error [rad]"),
+            ("max_tool_error_m", "largest tool error [m]"),
+            ("rms_torque_nm", "largest per-joint RMS torque [N·m]"),
+            ("chattering", f"torque power above {report.CHATTER_ABOVE_HZ:g} Hz [N²·m²]"),
+        ),
+        sweep_parameters=(
+            SweepRange("kp", 25.0, 1600.0),
+            "speed",
+            "mass_error_pct",
+            "payload_kg",
+            SweepRange("rho", 0.0, 100.0),
+            SweepRange("boundary_layer", 0.005, 0.5),
+        ),
+        new_step=functools.partial(controllers.restart, arm),
+        camera_position=camera_position,
+        camera_look_at=camera_look_at,
+        scope=make_scope(arm.scope_joint),
+        divergence_hint=divergence_hint,
+        headless_defaults=(("compare_on_sim", True),),
+    )
+
+
+ARM2_LESSON = make_lesson(
+    ARM2,
+    "computed_torque",
+    "Computed torque on the 2-link arm",
+    Thresholds(
+        model_error_pct=20.0,
+        computed_tool_mm=4.0,
+        payload_kg=1.0,
+        robust_tool_mm=2.0,
+        robust_chattering=1e-3,
+        lag_factor=5.0,
+    ),
+    camera_position=(0.4, -2.2, 0.9),
+    camera_look_at=(0.4, 0.0, 0.8),
+)
+
+ARM7_LESSON = make_lesson(
+    ARM7,
+    "computed_torque_arm7",
+    "Computed torque on the 7-joint arm",
+    Thresholds(
+        model_error_pct=20.0,
+        computed_tool_mm=2.5,
+        payload_kg=3.0,
+        robust_tool_mm=0.5,
+        robust_chattering=1e-3,
+        lag_factor=5.0,
+    ),
+    camera_position=(1.9, -1.5, 1.4),
+    camera_look_at=(0.3, 0.0, 0.6),
+)
+
+#: The 2-link lesson (``lessons.computed_torque.LESSON``, as every lesson module has one).
+LESSON = ARM2_LESSON

@@ -1,0 +1,142 @@
+"""The controller factory and the live simulation: the four laws on one believed model, the
+plant with the payload the controller does not know, and the trajectory from the parameters."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from lab.controllers import (
+    ComputedTorque,
+    PdFeedforward,
+    PdGravity,
+    RobustComputedTorque,
+    RobustGains,
+    TrackingGains,
+)
+from lab.dynamics import RigidBodyDynamics, believed_model, with_payload
+from lab.errors import LabError
+from lab.sim.reference import Reference
+from lab.sim.simulation import Simulation, SimulationConfig
+from lessons.computed_torque.arms import Arm, trajectory
+from lessons.computed_torque.model import Params
+
+Tracker = PdGravity | PdFeedforward | ComputedTorque | RobustComputedTorque
+
+
+@dataclass(frozen=True, eq=False)
+class LessonTrajectory:
+    """The trajectory a simulation tracks, with what it was built from (so that a live change
+    of another slider keeps it).
+
+    Attributes:
+        kind: ``quintic``, ``sines`` or ``circle``.
+        speed: Its time scale.
+        start_time_s: When it started [s].
+        reference: The trajectory itself.
+    """
+
+    kind: str
+    speed: float
+    start_time_s: float
+    reference: Reference
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        return self.reference.position_rad(t_s)
+
+    def velocity_rad_s(self, t_s: float) -> np.ndarray:
+        return self.reference.velocity_rad_s(t_s)
+
+    def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
+        return self.reference.acceleration_rad_s2(t_s)
+
+
+def lesson_trajectory(arm: Arm, params: Params, start_time_s: float = 0.0) -> LessonTrajectory:
+    """The parameters' trajectory, starting at ``start_time_s`` from the home pose."""
+    reference = trajectory(arm, params.trajectory, params.speed, start_time_s)
+    return LessonTrajectory(params.trajectory, params.speed, start_time_s, reference)
+
+
+def pd_torque_gains(arm: Arm, model: mujoco.MjModel, params: Params) -> TrackingGains:
+    """The PD laws' gains: Kp·M̂_jj(home) [N·m/rad] and Kd·M̂_jj(home) [N·m·s/rad]."""
+    dynamics = RigidBodyDynamics(model)
+    dynamics.update(arm.home)
+    inertia = np.diag(dynamics.mass_matrix).copy()
+    return TrackingGains(params.kp * inertia, params.kd_used * inertia)
+
+
+def make_controller(
+    arm: Arm, model: mujoco.MjModel, params: Params, reference: Reference, dt_s: float
+) -> Tracker:
+    """The chosen law on the believed model (the nominal links off by ``mass_error_pct``)."""
+    believed = believed_model(model, mass_error_pct=params.mass_error_pct)
+    dynamics = RigidBodyDynamics(believed)
+    if params.controller in ("pd_gravity", "pd_feedforward"):
+        gains = pd_torque_gains(arm, believed, params)
+        law = PdGravity if params.controller == "pd_gravity" else PdFeedforward
+        return law(gains, dynamics, reference, dt_s)
+    gains = TrackingGains(params.kp, params.kd_used)
+    if params.controller == "computed_torque":
+        return ComputedTorque(gains, dynamics, reference, dt_s)
+    if params.controller == "robust":
+        robust = RobustGains(params.rho, params.lambda_, params.boundary_layer)
+        return RobustComputedTorque(gains, robust, dynamics, reference, dt_s)
+    raise LabError(f"unknown controller {params.controller!r}")
+
+
+def config_of(params: Params) -> SimulationConfig:
+    return SimulationConfig(
+        torque_limit_nm=params.torque_limit_nm, noise_std_rad=params.noise_std_rad
+    )
+
+
+def build_simulation(arm: Arm, model: mujoco.MjModel, params: Params) -> Simulation:
+    """The plant (``model`` with the payload) at rest ``initial_error_rad`` behind the
+    trajectory's start on every joint, the controller on the believed model."""
+    config = config_of(params)
+    reference = lesson_trajectory(arm, params)
+    controller = make_controller(arm, model, params, reference, 1.0 / config.control_rate_hz)
+    start = reference.position_rad(0.0) - params.initial_error_rad
+    simulation = Simulation(model, controller, reference, config, initial_q_rad=start)
+    set_plant(simulation, params)
+    return simulation
+
+
+def set_plant(simulation: Simulation, params: Params) -> None:
+    """The plant's payload and joint damping, on the simulation's own model: its
+    ``nominal_model``, which the controller's believed model is made from, keeps neither."""
+    nominal = simulation.nominal_model
+    simulation.set_plant_inertia(with_payload(nominal, params.payload_kg))
+    simulation.model.dof_damping[:] = nominal.dof_damping if params.plant_damping else 0.0
+
+
+def apply_params(arm: Arm, simulation: Simulation, params: Params) -> None:
+    """Change a live simulation in place: a new trajectory (starting now, from the home pose)
+    if its kind or speed changed, a new controller, the plant's limit, noise and payload."""
+    reference = simulation.reference
+    if not (
+        isinstance(reference, LessonTrajectory)
+        and (reference.kind, reference.speed) == (params.trajectory, params.speed)
+    ):
+        reference = lesson_trajectory(arm, params, round(simulation.time_s, 3))
+        simulation.reference = reference
+    model = simulation.nominal_model
+    simulation.controller = make_controller(arm, model, params, reference, simulation.dt_s)
+    simulation.config = dataclasses.replace(
+        simulation.config,
+        torque_limit_nm=params.torque_limit_nm,
+        noise_std_rad=params.noise_std_rad,
+    )
+    set_plant(simulation, params)
+
+
+def restart(arm: Arm, simulation: Simulation, params: Params) -> None:
+    """The "new step" button: the trajectory again from now."""
+    reference = lesson_trajectory(arm, params, round(simulation.time_s, 3))
+    simulation.reference = reference
+    simulation.controller = make_controller(
+        arm, simulation.nominal_model, params, reference, simulation.dt_s
+    )

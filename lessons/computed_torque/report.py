@@ -1,0 +1,141 @@
+"""The report: each joint's tracking error (with the linear prediction for computed torque), the
+scope joint's torque split into its terms, and the metrics (and the comparison) as a table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from lab.lesson import LessonRun
+from lessons.computed_torque.arms import Arm, motion_end_s
+from lessons.computed_torque.controllers import lesson_trajectory
+from lessons.computed_torque.model import CHATTER_ABOVE_HZ, CONTROLLERS, Metrics, Params, Tracking
+
+JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
+TERM_STYLES = {
+    "feedback": ("#1f77b4", "feedback"),
+    "feedforward": ("#2ca02c", "feed-forward M̂q̈_d"),
+    "robust": ("#d62728", "robust M̂u_r"),
+    "coriolis": ("#9467bd", "Ĉq̇"),
+    "gravity": ("#8c564b", "gravity ĝ"),
+}
+
+
+def predicted_error(
+    t_s: np.ndarray, kp: float, kd: float, e0_rad: float, ed0_rad_s: float
+) -> np.ndarray:
+    """e(t) of ë + Kd ė + Kp e = 0 from e(t₀) = e0, ė(t₀) = ė0, on uniform samples ``t_s``
+    (t₀ = t_s[0]): x(t_k) = exp(A (t_k − t₀)) x(t₀) exactly, by one matrix exponential of the
+    sample step, A = [[0, 1], [−Kp, −Kd]]."""
+    a_matrix = np.array([[0.0, 1.0], [-kp, -kd]])
+    step = float(t_s[1] - t_s[0]) if len(t_s) > 1 else 0.0
+    transition = scipy.linalg.expm(a_matrix * step)
+    state = np.array([e0_rad, ed0_rad_s])
+    out = np.zeros(len(t_s))
+    for k in range(len(t_s)):
+        out[k] = state[0]
+        state = transition @ state
+    return out
+
+
+def initial_error_rate(arm: Arm, params: Params, trace_qd0: np.ndarray) -> np.ndarray:
+    """ė(0) = q̇_d(0) − q̇(0) [rad/s] (the arm starts at rest, a sine's q̇_d(0) is not 0)."""
+    return np.asarray(lesson_trajectory(arm, params).velocity_rad_s(0.0) - trace_qd0)
+
+
+def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
+    params, trace = run.params, run.result.trace
+    error = trace.q_ref - trace.q
+    predict = params.controller == "computed_torque" and len(trace) > 1
+    rate = initial_error_rate(arm, params, trace.qd[0]) if predict else None
+    for j in range(error.shape[1]):
+        color = JOINT_COLORS[j % len(JOINT_COLORS)]
+        axes.plot(trace.t_s, 1e3 * error[:, j], color=color, linewidth=1.2, label=f"joint {j + 1}")
+        if rate is not None:
+            e = predicted_error(trace.t_s, params.kp, params.kd_used, error[0, j], rate[j])
+            axes.plot(trace.t_s, 1e3 * e, color=color, linewidth=1.0, linestyle="--", alpha=0.8)
+    axes.axhline(0.0, color="#777777", linewidth=0.6)
+    axes.set_ylabel("error e = q_d − q [mrad]", fontsize=8)
+    note = " (dashed: ë + Kd ė + Kp e = 0 from e(0), ė(0))" if predict else ""
+    axes.set_title(f"{params.controller} on the {params.trajectory}{note}", fontsize=8, loc="left")
+    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=min(4, error.shape[1]))
+    axes.tick_params(labelsize=7)
+
+
+def _draw_torque(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
+    trace = run.result.trace
+    joint = arm.scope_joint
+    for name, values in trace.terms.items():
+        color, label = TERM_STYLES.get(name, ("#777777", name))
+        axes.plot(trace.t_s, values[:, joint], color=color, linewidth=1.0, label=label)
+    axes.plot(trace.t_s, trace.tau[:, joint], color="#111111", linewidth=1.3, label="τ applied")
+    axes.set_ylabel(f"joint {joint + 1} torque [N·m]", fontsize=8)
+    axes.set_xlabel("time [s]", fontsize=8, labelpad=1)
+    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=3)
+    axes.tick_params(labelsize=7)
+
+
+def _row(name: str, tracking: Tracking) -> str:
+    return (
+        f"{name[:15]:15s} {1e3 * tracking.rms_error_rad:7.2f} {1e3 * tracking.max_tool_error_m:7.2f} "
+        f"{tracking.rms_torque_nm:6.1f} {tracking.chattering:8.3g} {tracking.time_at_limit_s:5.2f}"
+    )
+
+
+def metrics_text(run: LessonRun[Params, Metrics]) -> str:
+    """The metrics (and the comparison, if run) as a small fixed-width table."""
+    params, metrics = run.params, run.metrics
+    lines = [
+        f"Kp {params.kp:g} 1/s², Kd {params.kd_used:.3g} 1/s; PD Kp·M̂jj "
+        + ", ".join(f"{k:.3g}" for k in metrics.pd_kp_nm_rad)
+        + " N·m/rad",
+        f"{'law':15s} {'rms e':>7s} {'tool':>7s} {'rms τ':>6s} {'chatter':>8s} {'limit':>5s}",
+        f"{'':15s} {'[mrad]':>7s} {'[mm]':>7s} {'[N·m]':>6s} {'[N²m²]':>8s} {'[s]':>5s}",
+        _row(f"> {params.controller}", metrics.tracking),
+    ]
+    lines += [
+        _row(name, metrics.comparison[name]) for name in CONTROLLERS if name in metrics.comparison
+    ]
+    passed = sum(challenge.passed for challenge in run.challenges)
+    lines.append(
+        f"chatter: τ power above {CHATTER_ABOVE_HZ:g} Hz; challenges {passed}/{len(run.challenges)}"
+    )
+    return "\n".join(lines)
+
+
+def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    """Errors, the scope joint's torque terms and the metrics table."""
+    figure.clear()  # the server reuses one figure per lesson
+    grid = figure.add_gridspec(
+        3,
+        1,
+        height_ratios=(1.0, 1.0, 0.55),
+        hspace=0.35,
+        left=0.09,
+        right=0.98,
+        top=0.95,
+        bottom=0.02,
+    )
+    error_axes = figure.add_subplot(grid[0])
+    torque_axes = figure.add_subplot(grid[1], sharex=error_axes)
+    text_axes = figure.add_subplot(grid[2])
+    trace = run.result.trace
+    if len(trace) > 1:
+        _draw_errors(error_axes, arm, run)
+        _draw_torque(torque_axes, arm, run)
+        # The rest after the motion says little: show up to half a second after it.
+        end = min(
+            float(trace.t_s[-1]), motion_end_s(arm, run.params.trajectory, run.params.speed) + 0.5
+        )
+        error_axes.set_xlim(0.0, end)
+    text_axes.axis("off")
+    text = metrics_text(run)
+    if run.diverged and run.result.divergence is not None:
+        text = f"diverged: {run.result.divergence.reason}\n" + text
+    text_axes.text(0.0, 1.0, text, va="top", ha="left", fontsize=6.5, family="monospace")
+    if not math.isfinite(run.metrics.tracking.rms_error_rad):
+        text_axes.set_title("not measured (diverged or too short)", fontsize=7, loc="left")
