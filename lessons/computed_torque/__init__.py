@@ -43,17 +43,21 @@ high frequency; sampled every h the layer holds only while (K + ρ/φ) h < 2. Sp
 u_r = −ρ w/‖w‖ with w = Bᵀ P ẽ instead of the per-joint saturation.
 
 ## What to try
-1. Start here: computed torque on the circle with a perfect model. The errors (solid) sit on
-   the dashed prediction ë + Kd ė + Kp e = 0: the initial error dies out, then the error stays
-   near zero while the arm goes round (the small rest is the joints' damping).
+1. Start here: computed torque on the circle. Each joint's error (solid) dies out from e0 on
+   the dashed prediction ë + Kd ė + Kp e = 0. While the arm goes round, arm2's elbow drifts
+   up to 11 mrad off it: the joints' damping, which no law here models. Switch **joint
+   damping** off: the model is now exact and the error stays within 1.4 mrad of the
+   prediction (what is left is the 1 ms sampling).
 2. Switch the controller to **pd_gravity** with the same Kp: the tool now lags the circle by
-   centimetres. Raise **speed** to 2: the lag grows. Try **pd_feedforward**: the feed-forward
-   M̂ q̈_d takes most of it back.
-3. Back on computed torque, set the **model mass error** to 30 % or a **payload** of 1 kg: the
-   error no longer follows the prediction. Pick **robust** and raise ρ until the error shrinks;
-   then shrink the boundary layer φ and watch the chattering number (and the torque) grow.
+   over a centimetre (14 mm on arm2), and at **speed** 2 by 49 mm. **pd_feedforward** takes
+   most of it back with M̂ q̈_d (4 mm).
+3. Back on computed torque, set the **model mass error** to 20 %: the tool error grows from
+   2.7 to 5.9 mm on arm2 — raise Kp to get it under 4 mm. Now carry a **payload** of 1 kg:
+   34 mm. Pick **robust**: ρ = 30 rad/s² is below the acceleration the payload costs the
+   elbow; ρ = 100 with φ = 0.1 rad/s brings it under 1 mm. Then shrink φ to 0.005 and watch
+   the chattering (and the torque) explode: (Kd − Λ + ρ/φ)·1 ms has passed 2.
 4. Turn on **compare the four laws** to run all of them on the same trajectory and plant
-   (headless `robot-lab run computed_torque --json` does it by default).
+   (headless, `robot-lab run computed_torque --json` does it by default).
 """
 
 from __future__ import annotations
