@@ -325,8 +325,9 @@ ARM2_LESSON = make_lesson(
         robust_chattering=1e-3,
         lag_factor=5.0,
     ),
-    camera_position=(0.4, -2.2, 0.9),
-    camera_look_at=(0.4, 0.0, 0.8),
+    # As the LQR arm lesson: the arm and its circle (centre (0.5, 0.65) m, r 0.12 m) in view.
+    camera_position=(0.35, -2.0, 1.0),
+    camera_look_at=(0.35, 0.0, 0.85),
 )
 
 ARM7_LESSON = make_lesson(
@@ -341,8 +342,11 @@ ARM7_LESSON = make_lesson(
         robust_chattering=1e-3,
         lag_factor=5.0,
     ),
-    camera_position=(1.9, -1.5, 1.4),
-    camera_look_at=(0.3, 0.0, 0.6),
+    # The arm (x 0–0.55 m, z 0–0.9 m with its pedestal) and the tilted circle (x 0.45–0.55,
+    # y ±0.12, z 0.59–0.81 m), seen from the front right so that the circle's plane (normal
+    # (1, 0, 0.5)) faces the camera: 1.9 m from the arm's middle.
+    camera_position=(1.55, -1.12, 1.19),
+    camera_look_at=(0.3, 0.0, 0.5),
 )
 
 #: The 2-link lesson (``lessons.computed_torque.LESSON``, as every lesson module has one).

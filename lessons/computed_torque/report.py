@@ -59,7 +59,8 @@ def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
             e = predicted_error(trace.t_s, params.kp, params.kd_used, error[0, j], rate[j])
             axes.plot(trace.t_s, 1e3 * e, color=color, linewidth=1.0, linestyle="--", alpha=0.8)
     axes.axhline(0.0, color="#777777", linewidth=0.6)
-    axes.set_ylabel("error e = q_d − q [mrad]", fontsize=8)
+    axes.set_ylabel("e = q_d − q [mrad]", fontsize=8)
+    axes.tick_params(labelbottom=False)
     note = " (dashed: ë + Kd ė + Kp e = 0 from e(0), ė(0))" if predict else ""
     axes.set_title(f"{params.controller} on the {params.trajectory}{note}", fontsize=8, loc="left")
     axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=min(4, error.shape[1]))
@@ -110,15 +111,17 @@ def metrics_text(run: LessonRun[Params, Metrics]) -> str:
 def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Errors, the scope joint's torque terms and the metrics table."""
     figure.clear()  # the server reuses one figure per lesson
+    # Placed by hand (the lab's figures are constrained): the table's row is the table's room.
+    figure.set_layout_engine("none")
     grid = figure.add_gridspec(
         3,
         1,
-        height_ratios=(1.0, 1.0, 0.55),
-        hspace=0.35,
-        left=0.09,
-        right=0.98,
-        top=0.95,
-        bottom=0.02,
+        height_ratios=(1.0, 1.0, 0.95),
+        hspace=0.1,
+        left=0.075,
+        right=0.985,
+        top=0.955,
+        bottom=0.0,
     )
     error_axes = figure.add_subplot(grid[0])
     torque_axes = figure.add_subplot(grid[1], sharex=error_axes)
@@ -136,6 +139,7 @@ def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> No
     text = metrics_text(run)
     if run.diverged and run.result.divergence is not None:
         text = f"diverged: {run.result.divergence.reason}\n" + text
-    text_axes.text(0.0, 1.0, text, va="top", ha="left", fontsize=6.5, family="monospace")
+    # Below the torque axes' time label.
+    text_axes.text(0.0, 0.8, text, va="top", ha="left", fontsize=6.5, family="monospace")
     if not math.isfinite(run.metrics.tracking.rms_error_rad):
         text_axes.set_title("not measured (diverged or too short)", fontsize=7, loc="left")
