@@ -344,9 +344,10 @@ ARM7_LESSON = make_lesson(
     ),
     # The arm (x 0–0.55 m, z 0–0.9 m with its pedestal) and the tilted circle (x 0.45–0.55,
     # y ±0.12, z 0.59–0.81 m), seen from the front right so that the circle's plane (normal
-    # (1, 0, 0.5)) faces the camera: 1.9 m from the arm's middle.
-    camera_position=(1.55, -1.12, 1.19),
-    camera_look_at=(0.3, 0.0, 0.5),
+    # (1, 0, 0.5)) faces the camera: 1.45 m from the arm's middle (checked in a MuJoCo render
+    # at 1366 × 768 with a 57° vertical field of view).
+    camera_position=(1.25, -0.85, 1.05),
+    camera_look_at=(0.3, 0.0, 0.55),
 )
 
 #: The 2-link lesson (``lessons.computed_torque.LESSON``, as every lesson module has one).

@@ -3,10 +3,10 @@ scope joint's torque split into its terms, and the metrics (and the comparison) 
 
 from __future__ import annotations
 
+import cmath
 import math
 
 import numpy as np
-import scipy.linalg
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -28,18 +28,23 @@ TERM_STYLES = {
 def predicted_error(
     t_s: np.ndarray, kp: float, kd: float, e0_rad: float, ed0_rad_s: float
 ) -> np.ndarray:
-    """e(t) of ë + Kd ė + Kp e = 0 from e(t₀) = e0, ė(t₀) = ė0, on uniform samples ``t_s``
-    (t₀ = t_s[0]): x(t_k) = exp(A (t_k − t₀)) x(t₀) exactly, by one matrix exponential of the
-    sample step, A = [[0, 1], [−Kp, −Kd]]."""
-    a_matrix = np.array([[0.0, 1.0], [-kp, -kd]])
-    step = float(t_s[1] - t_s[0]) if len(t_s) > 1 else 0.0
-    transition = scipy.linalg.expm(a_matrix * step)
-    state = np.array([e0_rad, ed0_rad_s])
-    out = np.zeros(len(t_s))
-    for k in range(len(t_s)):
-        out[k] = state[0]
-        state = transition @ state
-    return out
+    """e(t) of ë + Kd ė + Kp e = 0 from e(t₀) = e0, ė(t₀) = ė0 (t₀ = t_s[0]), in closed form.
+
+    With the roots r₁,₂ = (−Kd ± √(Kd² − 4Kp)) / 2 (complex when under-damped)::
+
+        e(t) = c₁ e^(r₁ t) + c₂ e^(r₂ t),   c₁ = (ė0 − r₂ e0) / (r₁ − r₂),   c₂ = e0 − c₁
+        e(t) = (e0 + (ė0 − r e0) t) e^(r t)          (critically damped, r₁ = r₂ = r = −Kd/2)
+    """
+    elapsed = np.asarray(t_s, dtype=float) - float(t_s[0])
+    discriminant = kd * kd - 4.0 * kp
+    if abs(discriminant) <= 1e-9 * kd * kd:
+        r = -kd / 2.0
+        return np.asarray((e0_rad + (ed0_rad_s - r * e0_rad) * elapsed) * np.exp(r * elapsed))
+    root = cmath.sqrt(discriminant)
+    r1, r2 = (-kd + root) / 2.0, (-kd - root) / 2.0
+    c1 = (ed0_rad_s - r2 * e0_rad) / (r1 - r2)
+    c2 = e0_rad - c1
+    return np.asarray((c1 * np.exp(r1 * elapsed) + c2 * np.exp(r2 * elapsed)).real)
 
 
 def initial_error_rate(arm: Arm, params: Params, trace_qd0: np.ndarray) -> np.ndarray:
