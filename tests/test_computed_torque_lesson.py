@@ -265,6 +265,29 @@ def test_each_challenge_verdict_matches_the_metrics_it_reads() -> None:
     assert ratio > 5.0, f"measured 10×; got {ratio:.1f}×"
 
 
+def test_arm7s_challenges_pass_only_where_their_numbers_say() -> None:
+    # Measured: computed torque 1.5 / 2.1 mm at Kp 1600 with ±20 % (3.3 mm at Kp 900); the
+    # robust law with 3 kg 0.41 mm at φ = 0.02 rad/s, 0.55 mm at the default φ = 0.05.
+    name = "computed_torque_arm7"
+    cases = {
+        "model_error_tolerated": (
+            circle_run(name, mass_error_pct=20.0, kp=1600.0),
+            circle_run(name, mass_error_pct=20.0),
+            0.0025,
+        ),
+        "robust_and_quiet": (
+            circle_run(name, controller="robust", payload_kg=3.0, boundary_layer=0.02),
+            circle_run(name, controller="robust", payload_kg=3.0),
+            0.0005,
+        ),
+    }
+    for challenge, (passing, failing, bound_m) in cases.items():
+        verdicts = [{c.name: c.passed for c in r.challenges}[challenge] for r in (passing, failing)]
+        tools = [r.metrics.tracking.max_tool_error_m for r in (passing, failing)]
+        assert verdicts == [True, False], f"{challenge}: {verdicts}, tool errors {tools} m"
+        assert tools[0] < bound_m <= tools[1], f"{challenge}: tool errors {tools} m vs {bound_m} m"
+
+
 def test_a_thin_boundary_layer_chatters() -> None:
     """(K + ρ/φ) h < 2 holds for φ = 0.05 rad/s (0.63) and fails for φ = 0.005 (6.0)."""
     wide = circle_run(controller="robust", mass_error_pct=20.0).metrics.tracking.chattering

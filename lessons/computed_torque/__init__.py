@@ -66,6 +66,7 @@ import dataclasses
 import functools
 
 import mujoco
+import numpy as np
 from matplotlib.figure import Figure
 
 from lab.dynamics import believed_model
@@ -135,7 +136,7 @@ def measure(
     return Metrics(
         step=error_step(arm, params, result),
         tracking=tracking(arm, params, result),
-        pd_kp_nm_rad=tuple(float(k) for k in pd_gains.kp),  # type: ignore[union-attr]
+        pd_kp_nm_rad=tuple(np.atleast_1d(pd_gains.kp).tolist()),
         comparison=comparison,
     )
 
