@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import json
 import math
+import pickle
 from typing import Any
 
 import control
@@ -359,3 +360,15 @@ def test_a_live_trajectory_change_starts_the_new_one_now_and_keeps_it_for_other_
     assert simulation.reference is reference, "a gain change keeps the trajectory"
     result = simulation.run(0.3)
     assert not result.diverged
+
+
+@pytest.mark.parametrize("name", ["computed_torque", "computed_torque_arm7"])
+def test_the_lesson_and_its_run_pickle_for_the_servers_render_process(name: str) -> None:
+    """The server renders reports in another process: the lesson goes there pickled (by
+    reference to module-level functions) and the run comes back pickled."""
+    lesson = pickle.loads(pickle.dumps(LESSONS[name]))
+    lesson_run = pickle.loads(pickle.dumps(run(name, duration_s=0.3)))
+    assert lesson.name == name and len(lesson_run.result.trace) == 300
+    assert lesson.scope.sample(lesson.build_simulation(lesson.load_model(), Params()))[0] == (
+        pytest.approx(1e3 * Params().initial_error_rad)
+    ), "the scope shows the scope joint's error e0 [mrad] at the start"

@@ -67,13 +67,10 @@ import functools
 
 import mujoco
 import numpy as np
-from matplotlib.figure import Figure
 
 from lab.dynamics import believed_model
 from lab.lesson import (
-    Challenge,
     Lesson,
-    LessonRun,
     LiveScope,
     ScopeSeries,
     SweepRange,
@@ -88,6 +85,7 @@ from lessons.computed_torque.arms import (
     motion_end_s,
     run_duration_s,
 )
+from lessons.computed_torque.challenges import Thresholds, make_challenges
 from lessons.computed_torque.controllers import build_simulation, pd_torque_gains
 from lessons.computed_torque.model import (
     CONTROLLERS,
@@ -146,107 +144,24 @@ def _believed(arm: Arm, mass_error_pct: float) -> mujoco.MjModel:
     return believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
 
 
-# -- challenges ------------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass(frozen=True)
-class Thresholds:
-    """The challenges' numbers for one arm (chosen from measurements: see the tests).
-
-    Attributes:
-        model_error_pct: The smallest |mass error| the model-error challenge needs [%] …
-        computed_tool_mm: … where computed torque must keep the tool within this [mm].
-        payload_kg: The smallest unknown payload the robust challenge needs [kg] …
-        robust_tool_mm: … where the robust law must keep the tool within this [mm] …
-        robust_chattering: … with the chattering below this [N²·m²].
-        lag_factor: PD + gravity's tool error over computed torque's, at speed 2.
-    """
-
-    model_error_pct: float
-    computed_tool_mm: float
-    payload_kg: float
-    robust_tool_mm: float
-    robust_chattering: float
-    lag_factor: float
-
-
-def make_challenges(thresholds: Thresholds) -> tuple[Challenge[Params, Metrics], ...]:
-    t = thresholds
-
-    def on_circle(params: Params) -> bool:
-        return params.trajectory == "circle" and params.speed >= 1.0
-
-    def model_error_tolerated(params: Params, metrics: Metrics) -> bool:
-        return (
-            on_circle(params)
-            and params.controller == "computed_torque"
-            and params.payload_kg == 0
-            and abs(params.mass_error_pct) >= t.model_error_pct
-            and metrics.tracking.max_tool_error_m < t.computed_tool_mm / 1e3
-        )
-
-    def robust_and_quiet(params: Params, metrics: Metrics) -> bool:
-        return (
-            on_circle(params)
-            and params.controller == "robust"
-            and params.payload_kg >= t.payload_kg
-            and metrics.tracking.max_tool_error_m < t.robust_tool_mm / 1e3
-            and metrics.tracking.chattering < t.robust_chattering
-        )
-
-    def feedforward_pays(params: Params, metrics: Metrics) -> bool:
-        compared = metrics.comparison
-        if not ({"pd_gravity", "computed_torque"} <= set(compared)):
-            return False
-        pd, ct = compared["pd_gravity"], compared["computed_torque"]
-        return (
-            params.trajectory == "circle"
-            and params.speed >= 2.0
-            and pd.max_tool_error_m > t.lag_factor * ct.max_tool_error_m
-        )
-
-    return (
-        Challenge(
-            "model_error_tolerated",
-            "A wrong model, still on the circle",
-            f"computed torque on the circle (speed ≥ 1, no payload) with a mass error of at "
-            f"least {t.model_error_pct:g} % keeps the tool within {t.computed_tool_mm:g} mm",
-            model_error_tolerated,
-        ),
-        Challenge(
-            "robust_and_quiet",
-            "Robust without chattering",
-            f"the robust law on the circle (speed ≥ 1) carrying an unknown payload of at least "
-            f"{t.payload_kg:g} kg keeps the tool within {t.robust_tool_mm:g} mm and the "
-            f"chattering below {t.robust_chattering:g} N²·m²",
-            robust_and_quiet,
-        ),
-        Challenge(
-            "feedforward_pays",
-            "What the model buys",
-            f"on the circle at speed 2, with the comparison on, PD + gravity's tool error is more "
-            f"than {t.lag_factor:g}× computed torque's with the same Kp, Kd",
-            feedforward_pays,
-        ),
-    )
-
-
 # -- the live scope --------------------------------------------------------------------------------
 
 
-def make_scope(joint: int) -> LiveScope:
-    def sample(simulation: Simulation) -> tuple[float, ...]:
-        q = simulation.data.qpos[simulation.qpos_index]
-        q_ref = simulation.reference.position_rad(simulation.time_s)
-        error = 1e3 * float(q_ref[joint] - q[joint])
-        return (error, float(simulation.tau_nm[joint]))
+def sample_joint(joint: int, simulation: Simulation) -> tuple[float, ...]:
+    """The live scope's values: ``joint``'s error [mrad] and torque [N·m]."""
+    q = simulation.data.qpos[simulation.qpos_index]
+    q_ref = simulation.reference.position_rad(simulation.time_s)
+    return (1e3 * float(q_ref[joint] - q[joint]), float(simulation.tau_nm[joint]))
 
+
+def make_scope(joint: int) -> LiveScope:
+    """The live scope on one joint (module-level functions: a lesson pickles by reference)."""
     return LiveScope(
         series=(
             ScopeSeries(f"e{joint + 1} [mrad]", "left", "#ff7f0e"),
             ScopeSeries(f"τ{joint + 1} [N·m]", "right", "#111111"),
         ),
-        sample=sample,
+        sample=functools.partial(sample_joint, joint),
         left_label=f"joint {joint + 1} error [mrad]",
         right_label="torque [N·m]",
         left_min_span=2.0,
@@ -267,16 +182,10 @@ def make_lesson(
     camera_position: tuple[float, float, float],
     camera_look_at: tuple[float, float, float],
 ) -> Lesson[Params, Metrics]:
-    """One arm's lesson: everything but the arm, the camera and the thresholds is shared."""
+    """One arm's lesson: everything but the arm, the camera and the thresholds is shared.
 
-    def draw(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-        report.draw_report(arm, figure, run)
-
-    def measure_arm(
-        params: Params, result: SimulationResult, progress: ProgressCallback | None = None
-    ) -> Metrics:
-        return measure(arm, params, result, progress)
-
+    Every function is a module-level one or a partial of one: the server's render process gets
+    the lesson pickled, which pickles functions by reference (a closure would not cross)."""
     return Lesson(
         name=name,
         title=title,
@@ -288,9 +197,9 @@ def make_lesson(
         duration_s=run_duration_s(arm),
         build_simulation=functools.partial(build_simulation, arm),
         apply_params=functools.partial(controllers.apply_params, arm),
-        measure=measure_arm,
+        measure=functools.partial(measure, arm),
         challenges=make_challenges(thresholds),
-        draw_report=draw,
+        draw_report=functools.partial(report.draw_report, arm),
         sweep_metrics=(
             ("rms_error_rad", "largest per-joint RMS error [rad]"),
             ("max_tool_error_m", "largest tool error [m]"),

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 
 import numpy as np
 
@@ -235,7 +234,7 @@ class Metrics:
     step: StepMetrics = field(metadata=joint_step_keys())
     tracking: Tracking = field(metadata=flattened())
     pd_kp_nm_rad: tuple[float, ...]
-    comparison: Mapping[str, Tracking] = field(default_factory=lambda: MappingProxyType({}))
+    comparison: Mapping[str, Tracking] = field(default_factory=dict)
 
 
 def motion_window(arm: Arm, params: Params, trace: Trace) -> np.ndarray:
