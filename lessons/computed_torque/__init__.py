@@ -1,0 +1,264 @@
+"""Computed torque: tracking a moving trajectory with a model of the arm.
+
+## Learning goals
+* See why a PD law, even with gravity compensated, **lags** a moving trajectory, and why the lag
+  grows with the speed: nothing in it anticipates the acceleration the trajectory asks for.
+* Cancel the arm's dynamics with its model (**computed torque**, feedback linearization) and
+  see every joint's error obey one linear equation you choose, ë + Kd ė + Kp e = 0.
+* Break the model (a mass error, an unknown payload) and see the cancellation fail; add the
+  **robust term** and trade tracking for chattering with its boundary layer.
+
+## The arm and the cancellation
+An arm of n joints obeys
+
+    M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
+
+(M the inertia, C q̇ the Coriolis and centrifugal torques, g gravity; the plant also has a
+little joint damping b q̇ that no law here models). With the tracking error e = q_d − q the
+four laws are
+
+    pd_gravity        τ = Kp' e + Kd' ė + ĝ(q)
+    pd_feedforward    τ = Kp' e + Kd' ė + M̂(q) q̈_d + Ĉ(q, q̇) q̇_d + ĝ(q)      (Paden–Panja PD+)
+    computed_torque   τ = M̂(q) (q̈_d + Kd ė + Kp e) + Ĉ(q, q̇) q̇ + ĝ(q)
+    robust            τ = M̂(q) (q̈_d + Kd ė + Kp e + u_r) + Ĉ(q, q̇) q̇ + ĝ(q)
+
+With a perfect model (M̂ = M, Ĉ = C, ĝ = g) computed torque leaves M (q̈_d − q̈ + Kd ė + Kp e)
+= 0: since M is invertible, **every joint's error obeys ë + Kd ė + Kp e = 0**, decoupled
+from the others and from the trajectory. Kp sets its natural frequency ωn = √Kp [rad/s] and
+**Kd = 2√Kp** makes it critically damped (ζ = Kd / 2√Kp = 1): the fastest return without
+overshoot. The report draws that prediction (dashed) from each joint's e(0), ė(0).
+
+**The gains' units.** Kp [1/s²] and Kd [1/s] are the error dynamics you ask for, for every law.
+Computed torque multiplies them by M̂(q) itself; the PD laws need torques, so they use
+Kp' = Kp·M̂_jj and Kd' = Kd·M̂_jj [N·m/rad, N·m·s/rad] with M̂_jj each joint's own inertia at
+the home pose (printed in the report): the same dynamics for a lone joint of constant inertia.
+
+## The robust term (Spong; Slotine–Li)
+With a model error the loop becomes ë + Kd ė + Kp e = −η, η the acceleration the model gets
+wrong. The robust term u_r = ρ sat(s/φ) on the sliding variable s = ė + Λ e pushes back: if
+|η| ≤ ρ every s enters the boundary layer |s| ≤ φ and stays. With Λ = √Kp (a root of
+λ² − Kd λ + Kp = 0) the loop on s is first order, ṡ = −K s − ρ sat(s/φ) − η with K = Kd − Λ.
+A thin layer (small φ) tracks tightly but switches hard — **chattering**, the torque's power at
+high frequency; sampled every h the layer holds only while (K + ρ/φ) h < 2. Spong's form uses
+u_r = −ρ w/‖w‖ with w = Bᵀ P ẽ instead of the per-joint saturation.
+
+## What to try
+1. Start here: computed torque on the circle. Each joint's error (solid) dies out from e0 on
+   the dashed prediction ë + Kd ė + Kp e = 0. While the arm goes round, arm2's elbow drifts
+   up to 11 mrad off it: the joints' damping, which no law here models. Switch **joint
+   damping** off: the model is now exact and the error stays within 1.4 mrad of the
+   prediction (what is left is the 1 ms sampling).
+2. Switch the controller to **pd_gravity** with the same Kp: the tool now lags the circle by
+   over a centimetre (14 mm on arm2), and at **speed** 2 by 49 mm. **pd_feedforward** takes
+   most of it back with M̂ q̈_d (4 mm).
+3. Back on computed torque, set the **model mass error** to 20 %: the tool error grows from
+   2.7 to 5.9 mm on arm2 — raise Kp to get it under 4 mm. Now carry a **payload** of 1 kg:
+   34 mm. Pick **robust**: ρ = 30 rad/s² is below the acceleration the payload costs the
+   elbow; ρ = 100 with φ = 0.1 rad/s brings it under 1 mm. Then shrink φ to 0.005 and watch
+   the chattering (and the torque) explode: (Kd − Λ + ρ/φ)·1 ms has passed 2.
+4. Turn on **compare the four laws** to run all of them on the same trajectory and plant
+   (headless, `robot-lab run computed_torque --json` does it by default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import mujoco
+import numpy as np
+
+from lab.dynamics import believed_model
+from lab.lesson import (
+    Lesson,
+    LiveScope,
+    ScopeSeries,
+    SweepRange,
+)
+from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
+from lessons.computed_torque import controllers, report
+from lessons.computed_torque.arms import (
+    ARM2,
+    ARM7,
+    Arm,
+    arm_model,
+    motion_end_s,
+    run_duration_s,
+)
+from lessons.computed_torque.challenges import Thresholds, make_challenges
+from lessons.computed_torque.controllers import build_simulation, pd_torque_gains
+from lessons.computed_torque.model import (
+    CONTROLLERS,
+    Metrics,
+    Params,
+    Tracking,
+    error_step,
+    tracking,
+)
+
+__all__ = ["ARM2_LESSON", "ARM7_LESSON", "Metrics", "Params", "Tracking", "make_lesson"]
+
+
+def compare(
+    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+) -> dict[str, Tracking]:
+    """Every law's tracking on the same trajectory and plant (the run given is the chosen law's;
+    the three others run until the motion ends or as long as it did)."""
+    model = arm_model(arm.model_file)
+    trace = result.trace
+    ran_s = float(trace.t_s[-1]) + 0.001 if len(trace) else 0.0
+    duration = min(motion_end_s(arm, params.trajectory, params.speed) + 0.01, ran_s)
+    compared: dict[str, Tracking] = {}
+    others = [law for law in CONTROLLERS if law != params.controller]
+    for law in CONTROLLERS:
+        if law == params.controller:
+            compared[law] = tracking(arm, params, result)
+            continue
+        varied = dataclasses.replace(params, controller=law, compare_on_sim=False)
+        if duration > 0:
+            run = build_simulation(arm, model, varied).run(duration)
+            compared[law] = tracking(arm, varied, run)
+        else:
+            compared[law] = Tracking.not_measured()
+        if progress is not None:
+            progress((others.index(law) + 1) / len(others))
+    return compared
+
+
+def measure(
+    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+) -> Metrics:
+    """This run's tracking and error step; with ``compare_on_sim`` every law's tracking."""
+    pd_gains = pd_torque_gains(arm, _believed(arm, params.mass_error_pct), params)
+    comparison = compare(arm, params, result, progress) if params.compare_on_sim else {}
+    return Metrics(
+        step=error_step(arm, params, result),
+        tracking=tracking(arm, params, result),
+        pd_kp_nm_rad=tuple(np.atleast_1d(pd_gains.kp).tolist()),
+        comparison=comparison,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _believed(arm: Arm, mass_error_pct: float) -> mujoco.MjModel:
+    return believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
+
+
+# -- the live scope --------------------------------------------------------------------------------
+
+
+def sample_joint(joint: int, simulation: Simulation) -> tuple[float, ...]:
+    """The live scope's values: ``joint``'s error [mrad] and torque [N·m]."""
+    q = simulation.data.qpos[simulation.qpos_index]
+    q_ref = simulation.reference.position_rad(simulation.time_s)
+    return (1e3 * float(q_ref[joint] - q[joint]), float(simulation.tau_nm[joint]))
+
+
+def make_scope(joint: int) -> LiveScope:
+    """The live scope on one joint (module-level functions: a lesson pickles by reference)."""
+    return LiveScope(
+        series=(
+            ScopeSeries(f"e{joint + 1} [mrad]", "left", "#ff7f0e"),
+            ScopeSeries(f"τ{joint + 1} [N·m]", "right", "#111111"),
+        ),
+        sample=functools.partial(sample_joint, joint),
+        left_label=f"joint {joint + 1} error [mrad]",
+        right_label="torque [N·m]",
+        left_min_span=2.0,
+    )
+
+
+def divergence_hint(params: Params) -> str:
+    if params.controller == "robust":
+        return "Widen the boundary layer φ or lower ρ: (Kd − Λ + ρ/φ)·1 ms must stay below 2."
+    return "Lower Kp (the sampled loop needs √Kp well below 1000 rad/s) or raise the torque limit."
+
+
+def make_lesson(
+    arm: Arm,
+    name: str,
+    title: str,
+    thresholds: Thresholds,
+    camera_position: tuple[float, float, float],
+    camera_look_at: tuple[float, float, float],
+) -> Lesson[Params, Metrics]:
+    """One arm's lesson: everything but the arm, the camera and the thresholds is shared.
+
+    Every function is a module-level one or a partial of one: the server's render process gets
+    the lesson pickled, which pickles functions by reference (a closure would not cross)."""
+    return Lesson(
+        name=name,
+        title=title,
+        summary=f"Trajectory tracking on the {arm.model_file.removesuffix('.xml')}: PD + gravity, "
+        "PD+, computed torque and its robust term, with a model error.",
+        narrative=__doc__ or "",
+        params_type=Params,
+        model_file=arm.model_file,
+        duration_s=run_duration_s(arm),
+        build_simulation=functools.partial(build_simulation, arm),
+        apply_params=functools.partial(controllers.apply_params, arm),
+        measure=functools.partial(measure, arm),
+        challenges=make_challenges(thresholds),
+        draw_report=functools.partial(report.draw_report, arm),
+        sweep_metrics=(
+            ("rms_error_rad", "largest per-joint RMS error [rad]"),
+            ("max_tool_error_m", "largest tool error [m]"),
+            ("rms_torque_nm", "largest per-joint RMS torque [N·m]"),
+            ("chattering", f"torque power above {report.CHATTER_ABOVE_HZ:g} Hz [N²·m²]"),
+        ),
+        sweep_parameters=(
+            SweepRange("kp", 25.0, 1600.0),
+            "speed",
+            "mass_error_pct",
+            "payload_kg",
+            SweepRange("rho", 0.0, 100.0),
+            SweepRange("boundary_layer", 0.005, 0.5),
+        ),
+        new_step=functools.partial(controllers.restart, arm),
+        camera_position=camera_position,
+        camera_look_at=camera_look_at,
+        scope=make_scope(arm.scope_joint),
+        divergence_hint=divergence_hint,
+        headless_defaults=(("compare_on_sim", True),),
+    )
+
+
+ARM2_LESSON = make_lesson(
+    ARM2,
+    "computed_torque",
+    "Computed torque on the 2-link arm",
+    Thresholds(
+        model_error_pct=20.0,
+        computed_tool_mm=4.0,
+        payload_kg=1.0,
+        robust_tool_mm=2.0,
+        robust_chattering=1e-3,
+        lag_factor=5.0,
+    ),
+    # As the LQR arm lesson: the arm and its circle (centre (0.5, 0.65) m, r 0.12 m) in view.
+    camera_position=(0.35, -2.0, 1.0),
+    camera_look_at=(0.35, 0.0, 0.85),
+)
+
+ARM7_LESSON = make_lesson(
+    ARM7,
+    "computed_torque_arm7",
+    "Computed torque on the 7-joint arm",
+    Thresholds(
+        model_error_pct=20.0,
+        computed_tool_mm=2.5,
+        payload_kg=3.0,
+        robust_tool_mm=0.5,
+        robust_chattering=1e-3,
+        lag_factor=5.0,
+    ),
+    # The arm (x 0–0.55 m, z 0–0.9 m with its pedestal) and the tilted circle (x 0.45–0.55,
+    # y ±0.12, z 0.59–0.81 m), seen from the front right so that the circle's plane (normal
+    # (1, 0, 0.5)) faces the camera: 1.45 m from the arm's middle (checked in a MuJoCo render
+    # at 1366 × 768 with a 57° vertical field of view).
+    camera_position=(1.25, -0.85, 1.05),
+    camera_look_at=(0.3, 0.0, 0.55),
+)
+
+#: The 2-link lesson (``lessons.computed_torque.LESSON``, as every lesson module has one).
+LESSON = ARM2_LESSON
