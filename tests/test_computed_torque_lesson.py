@@ -372,3 +372,40 @@ def test_the_lesson_and_its_run_pickle_for_the_servers_render_process(name: str)
     assert lesson.scope.sample(lesson.build_simulation(lesson.load_model(), Params()))[0] == (
         pytest.approx(1e3 * Params().initial_error_rad)
     ), "the scope shows the scope joint's error e0 [mrad] at the start"
+
+
+def _distance_to_polyline_m(point: np.ndarray, polyline: np.ndarray) -> float:
+    start, end = polyline[:-1], polyline[1:]
+    along = end - start
+    fraction = np.clip(np.einsum("ij,ij->i", point - start, along) / np.sum(along**2, axis=1), 0, 1)
+    return float(np.min(np.linalg.norm(start + fraction[:, None] * along - point, axis=1)))
+
+
+@pytest.mark.parametrize("lesson", [ARM2_LESSON, ARM7_LESSON], ids=lambda lesson: lesson.name)
+def test_the_3d_view_draws_the_circle_the_tool_is_asked_to_follow(lesson: Any) -> None:
+    import mujoco
+
+    assert lesson.scene_paths is not None
+    simulation = lesson.build_simulation(lesson.load_model(), Params(trajectory="circle"))
+    (path,) = lesson.scene_paths(simulation)
+    np.testing.assert_allclose(path.points_m[0], path.points_m[-1], atol=1e-12)  # closed
+    assert lesson.scene_paths(simulation)[0] is path, "the same path while nothing changes"
+    # The tool point where the trajectory puts the joints (MuJoCo's forward kinematics on a
+    # fresh MjData) lies on the drawn polyline, within its chord error r (1 − cos(π/96)).
+    model = lesson.load_model()
+    data = mujoco.MjData(model)
+    radius = float(np.max(np.linalg.norm(path.points_m - path.points_m.mean(axis=0), axis=1)))
+    chord_error = radius * (1 - math.cos(math.pi / (len(path.points_m) - 1)))
+    for t in np.linspace(0.0, 12.0, 60):
+        data.qpos[:] = simulation.reference.position_rad(float(t))
+        mujoco.mj_kinematics(model, data)
+        tool = data.site("ee").xpos
+        assert _distance_to_polyline_m(tool, path.points_m) <= chord_error + 1e-6, f"at {t:.1f} s"
+
+
+def test_a_joint_space_trajectory_draws_no_tool_path() -> None:
+    assert ARM2_LESSON.scene_paths is not None
+    simulation = ARM2_LESSON.build_simulation(
+        ARM2_LESSON.load_model(), Params(trajectory="quintic")
+    )
+    assert ARM2_LESSON.scene_paths(simulation) == ()

@@ -86,7 +86,7 @@ from lessons.computed_torque.arms import (
     run_duration_s,
 )
 from lessons.computed_torque.challenges import Thresholds, make_challenges
-from lessons.computed_torque.controllers import build_simulation, pd_torque_gains
+from lessons.computed_torque.controllers import build_simulation, desired_path, pd_torque_gains
 from lessons.computed_torque.model import (
     CONTROLLERS,
     Metrics,
@@ -218,6 +218,7 @@ def make_lesson(
         camera_position=camera_position,
         camera_look_at=camera_look_at,
         scope=make_scope(arm.scope_joint),
+        scene_paths=desired_path,
         divergence_hint=divergence_hint,
         headless_defaults=(("compare_on_sim", True),),
     )

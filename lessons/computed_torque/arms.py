@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from lab.lesson import ScenePath
 from lab.sim.assets import load_model
 from lab.sim.reference import Reference
 from lab.trajectories import Quintic, Sines, TaskSpaceCircle
@@ -169,3 +170,20 @@ def run_duration_s(arm: Arm) -> float:
     """A headless run: the slowest trajectory at the slowest speed, then 1 s at rest [s]."""
     slowest = max(QUINTIC_DURATION_S, (CIRCLE_REVOLUTIONS + 2) * arm.circle_period_s)
     return slowest / SLOWEST_SPEED + 1.0
+
+
+#: Points on the drawn desired path of the tool (a closed polyline).
+PATH_POINTS = 97
+
+
+@functools.lru_cache(maxsize=16)
+def circle_path(
+    centre_m: tuple[float, ...], radius_m: float, u: tuple[float, ...], v: tuple[float, ...]
+) -> ScenePath:
+    theta = np.linspace(0.0, 2.0 * np.pi, PATH_POINTS)
+    points = (
+        np.asarray(centre_m)
+        + radius_m * np.outer(np.cos(theta), u)
+        + radius_m * np.outer(np.sin(theta), v)
+    )
+    return ScenePath("desired_tool_path", points, (255, 200, 40))

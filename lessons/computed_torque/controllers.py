@@ -19,9 +19,11 @@ from lab.controllers import (
 )
 from lab.dynamics import RigidBodyDynamics, believed_model, with_payload
 from lab.errors import LabError
+from lab.lesson import ScenePath
 from lab.sim.reference import Reference
 from lab.sim.simulation import Simulation, SimulationConfig
-from lessons.computed_torque.arms import Arm, trajectory
+from lab.trajectories import TaskSpaceCircle
+from lessons.computed_torque.arms import Arm, circle_path, trajectory
 from lessons.computed_torque.model import Params
 
 Tracker = PdGravity | PdFeedforward | ComputedTorque | RobustComputedTorque
@@ -139,4 +141,21 @@ def restart(arm: Arm, simulation: Simulation, params: Params) -> None:
     simulation.reference = reference
     simulation.controller = make_controller(
         arm, simulation.nominal_model, params, reference, simulation.dt_s
+    )
+
+
+def desired_path(simulation: Simulation) -> tuple[ScenePath, ...]:
+    """The circle the tool point is asked to follow, drawn in the 3D view (nothing for the
+    joint-space trajectories, whose tool path is not a stated shape)."""
+    followed = simulation.reference
+    circle = followed.reference if isinstance(followed, LessonTrajectory) else followed
+    if not isinstance(circle, TaskSpaceCircle):
+        return ()
+    return (
+        circle_path(
+            tuple(circle.centre_m.tolist()),
+            float(circle.radius_m),
+            tuple(circle.axis_u.tolist()),
+            tuple(circle.axis_v.tolist()),
+        ),
     )
