@@ -46,6 +46,10 @@ STEP_RATIO_TARGET = 4.0  # one pid_terms control step ÷ one raw mj_step (issue 
 LATENCY_P95_TARGET_S = 0.150
 SCENE_RATE_TARGET_HZ = 30.0
 REAL_TIME_TARGET = 0.99  # simulated seconds per wall second, every session
+#: Lessons with a real-time-factor target of their own (headless run_lesson, recording on).
+LESSON_RTF_TARGETS = {"computed_torque_arm7": 10.0}  # computed torque on the 7-joint arm
+#: Lessons with a slider → report latency target of their own (p95) [s].
+LESSON_LATENCY_TARGETS_S = {"computed_torque": 0.300, "computed_torque_arm7": 0.300}
 
 
 # -- small statistics -------------------------------------------------------------------------
@@ -330,6 +334,15 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
         summary.add(
             f"4. {name}: draw + rasterise", ms(med(draw)), f"max {ms(max(draw))}", "—", None
         )
+        if name in LESSON_RTF_TARGETS:  # a lesson's own target (issue #13: arm7 at 1 kHz)
+            target = LESSON_RTF_TARGETS[name]
+            summary.add(
+                f"4. {name}: RTF (run_lesson)",
+                f"{med(rtf):.1f}×",
+                spread(rtf, lambda v: f"{v:.1f}×"),
+                f"≥ {target:g}×",
+                med(rtf) >= target,
+            )
 
 
 # -- the server and its client process ----------------------------------------------------------
@@ -472,6 +485,8 @@ LESSON_SLIDERS = {
     "lqr_arm2": "log10 Q_angle",
     "impedance_admittance": "K_d x",
     "frequency_response": "Kp",
+    "computed_torque": "Kp",
+    "computed_torque_arm7": "Kp",
 }
 
 
@@ -505,12 +520,13 @@ def bench_lesson_latency(summary: Summary, singles: int = 12) -> None:
             f"(timeouts {result['single_timeouts']})"
         )
         p95 = pct(single, 95)
+        target_s = LESSON_LATENCY_TARGETS_S.get(lesson, LATENCY_P95_TARGET_S)
         summary.add(
             f"5. slider→plot, {lesson}",
             ms(med(single)),
             f"p95 {ms(p95)}",
-            f"p95 ≤ {ms(LATENCY_P95_TARGET_S)}",
-            None if math.isnan(p95) else p95 <= LATENCY_P95_TARGET_S,
+            f"p95 ≤ {ms(target_s)}",
+            None if math.isnan(p95) else p95 <= target_s,
         )
 
 
