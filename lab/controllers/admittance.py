@@ -44,7 +44,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from lab.controllers.base import Command, Observation
+from lab.controllers.base import Command, Observation, Terms
 from lab.controllers.impedance import (
     CartesianImpedance,
     external_force_from_sensor,
@@ -59,6 +59,8 @@ _IK_ITERATIONS = 4
 #: λ² of the damped least squares [m²]: negligible against J Jᵀ (~0.1 m²) away from the
 #: stretched-out arm, so IK converges quadratically, yet finite at the singularity.
 _IK_DAMPING_M2 = 1e-6
+#: The command terms, in the order :class:`Terms` keeps them.
+_TERMS = ("p", "d", "gravity")
 
 
 def admittance_transition(
@@ -144,7 +146,7 @@ class AdmittanceController:
         self.task = TaskSpace(model, site)
         self._reference_task = TaskSpace(model, site)
         self._axes = list(self.task.axes)
-        self._off_axes = np.array([axis not in self._axes for axis in range(3)])
+        self._off_axes_list = [axis for axis in range(3) if axis not in self._axes]
         self._sensor_address, self._sensor_site = sensor_address(model, sensor)
         self.dt_s = dt_s
         self.impedance = impedance
@@ -163,6 +165,8 @@ class AdmittanceController:
         self.qd_ref_rad_s = np.zeros(self.task.n_joints)
         self._transition_for: CartesianImpedance | None = None
         self._phi, self._gamma = np.zeros((0, 2, 2)), np.zeros((0, 2))
+        self._phi_floats: list[list[list[float]]] = []
+        self._gamma_floats: list[list[float]] = []
         self.reset()
 
     def reset(self) -> None:
@@ -206,11 +210,14 @@ class AdmittanceController:
             self.measured_force_n += alpha * (external - self.measured_force_n)
         self._outer_step(self.measured_force_n[axes])
         self._inverse_kinematics()
-        q, qd = observation.q, observation.qd
-        p_term = self.inner_kp_nm_rad * (self.q_ref_rad - q)
-        d_term = self.inner_kd_nms_rad * (self.qd_ref_rad_s - qd)
-        gravity = task.gravity_nm.copy()
-        return Command(p_term + d_term + gravity, {"p": p_term, "d": d_term, "gravity": gravity})
+        # The joint PD in plain floats (numpy's overhead on two joints exceeds the arithmetic).
+        kp, kd = self.inner_kp_nm_rad, self.inner_kd_nms_rad
+        q_ref, qd_ref = self.q_ref_rad.tolist(), self.qd_ref_rad_s.tolist()
+        p_term = [kp * (r - q) for r, q in zip(q_ref, observation.q.tolist(), strict=True)]
+        d_term = [kd * (r - v) for r, v in zip(qd_ref, observation.qd.tolist(), strict=True)]
+        gravity = task.gravity_nm.tolist()
+        tau = [p + d + g for p, d, g in zip(p_term, d_term, gravity, strict=True)]
+        return Command(np.array(tau), Terms(_TERMS, p_term + d_term + gravity, len(tau)))
 
     def _outer_step(self, force_n: np.ndarray) -> None:
         """Advance x_c one period by the exact discretisation of the admittance law."""
@@ -221,20 +228,26 @@ class AdmittanceController:
                     f"impedance needs {len(self._axes)} values per field, got {impedance}"
                 )
             self._phi, self._gamma = admittance_transition(impedance, self.dt_s)
+            self._phi_floats, self._gamma_floats = self._phi.tolist(), self._gamma.tolist()
             self._transition_for = impedance
         h = self.dt_s
         x_c, xd_c = self.x_c_m, self.xd_c_m_s
-        x_c[:] = np.where(self._off_axes, self.x_d_m, x_c)
-        xd_c[self._off_axes] = 0.0
+        x_d_all, v_d_all, a_d_all = (
+            self.x_d_m.tolist(),
+            self.xd_d_m_s.tolist(),
+            self.xdd_d_m_s2.tolist(),
+        )
+        for axis in self._off_axes_list:
+            x_c[axis], xd_c[axis] = x_d_all[axis], 0.0
         # Per axis, in plain floats (this runs 1000×/s on two numbers each).
-        for index, axis in enumerate(self._axes):
-            phi, gamma = self._phi[index], self._gamma[index]
-            x_d, v_d, a_d = self.x_d_m[axis], self.xd_d_m_s[axis], self.xdd_d_m_s2[axis]
+        for phi, gamma, axis, force in zip(
+            self._phi_floats, self._gamma_floats, self._axes, force_n.tolist(), strict=True
+        ):
+            x_d, v_d, a_d = x_d_all[axis], v_d_all[axis], a_d_all[axis]
             # Relative to the target, e = x_c − x_d obeys M_d ë + B_d ė + K_d e = F_ext.
-            error, error_rate = x_c[axis] - x_d, xd_c[axis] - v_d
-            force = float(force_n[index])
-            error_next = phi[0, 0] * error + phi[0, 1] * error_rate + gamma[0] * force
-            rate_next = phi[1, 0] * error + phi[1, 1] * error_rate + gamma[1] * force
+            error, error_rate = float(x_c[axis]) - x_d, float(xd_c[axis]) - v_d
+            error_next = phi[0][0] * error + phi[0][1] * error_rate + gamma[0] * force
+            rate_next = phi[1][0] * error + phi[1][1] * error_rate + gamma[1] * force
             # The target moves on over the period as its velocity and acceleration say; the next
             # period's x_d is measured against this prediction (a step in x_d with ẋ_d = 0 is
             # thus filtered by the virtual dynamics; a fed-forward motion is followed without lag).

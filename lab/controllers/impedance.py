@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from lab.controllers.base import Command, Observation
+from lab.controllers.base import Command, Observation, Terms
 from lab.errors import LabError
 from lab.kinematics import TaskSpace
 
@@ -125,6 +125,10 @@ def sensor_address(model: mujoco.MjModel, sensor: str) -> tuple[int, str]:
     if int(entry.dim[0]) != 3 or int(entry.objtype[0]) != int(mujoco.mjtObj.mjOBJ_SITE):
         raise LabError(f"sensor {sensor!r} is not a 3-axis sensor at a site")
     return int(entry.adr[0]), str(model.site(int(entry.objid[0])).name)
+
+
+#: The command terms of plain impedance, in the order :class:`Terms` keeps them.
+_PLAIN_TERMS = ("stiffness", "damping", "gravity")
 
 
 def low_pass_alpha(dt_s: float, cutoff_hz: float) -> float:
@@ -218,22 +222,41 @@ class ImpedanceController:
         if len(impedance.stiffness_n_m) != len(axes):
             raise LabError(f"impedance needs {len(axes)} values per field, got {impedance}")
         task.update(observation.q, observation.qd)
+        if not self.inertia_shaping:
+            return self._plain()
         stiffness = np.asarray(impedance.stiffness_n_m)
         damping = np.asarray(impedance.damping_n_s_m)
         error = self.x_d_m[axes] - task.position_m[axes]
         error_rate = self.xd_d_m_s[axes] - task.velocity_m_s[axes]
-        force_k = stiffness * error
-        force_b = damping * error_rate
-        jacobian_t = task.jacobian.T
-        gravity = task.gravity_nm.copy()
-        if not self.inertia_shaping:
+        return self._shaped(
+            observation, stiffness * error, damping * error_rate, task.gravity_nm.copy()
+        )
+
+    def _plain(self) -> Command:
+        """τ = Jᵀ (K_d e + B_d ė) + g, in plain floats: on two task axes and two joints numpy's
+        per-call overhead is most of the cost, and this runs 1000×/s."""
+        task, impedance = self.task, self.impedance
+        position, velocity = task.position_m.tolist(), task.velocity_m_s.tolist()
+        x_d, xd_d = self.x_d_m.tolist(), self.xd_d_m_s.tolist()
+        jacobian = task.jacobian.tolist()  # one row per task axis
+        gravity = task.gravity_nm.tolist()
+        n = len(gravity)
+        tau_k, tau_b, tau = [0.0] * n, [0.0] * n, [0.0] * n
+        command = self.force_command_n
+        command[:] = 0.0
+        for row, axis, k, b in zip(
+            jacobian, self._axes, impedance.stiffness_n_m, impedance.damping_n_s_m, strict=True
+        ):
+            force_k = k * (x_d[axis] - position[axis])
+            force_b = b * (xd_d[axis] - velocity[axis])
             force = force_k + force_b
-            self.force_command_n[:] = 0.0
-            self.force_command_n[axes] = force
-            terms = {"stiffness": jacobian_t @ force_k, "damping": jacobian_t @ force_b}
-            terms["gravity"] = gravity
-            return Command(jacobian_t @ force + gravity, terms)
-        return self._shaped(observation, force_k, force_b, gravity)
+            command[axis] = force
+            for j in range(n):
+                tau_k[j] += row[j] * force_k
+                tau_b[j] += row[j] * force_b
+                tau[j] += row[j] * force
+        terms = Terms(_PLAIN_TERMS, tau_k + tau_b + gravity, n)
+        return Command(np.array([t + g for t, g in zip(tau, gravity, strict=True)]), terms)
 
     def _shaped(
         self,

@@ -97,7 +97,6 @@ from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.admittance import AdmittanceController, inner_damping_limit_nms_rad
 from lab.controllers.impedance import ImpedanceController
 from lab.errors import LabError
-from lab.kinematics import TaskSpace
 from lab.lesson import (
     PLANE_XZ,
     Experiment,
@@ -111,11 +110,7 @@ from lab.lesson import (
 from lab.pushes import PLANE_XZ_DIRECTIONS, SitePush
 from lab.results import to_json
 from lab.sim.disturbances import Disturbance, SiteForce
-from lab.sim.environment import (
-    apply_environment,
-    joint_angles_at,
-    measure_stiffness,
-)
+from lab.sim.environment import apply_environment
 from lab.sim.reference import StepReference
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationConfig, SimulationResult
 from lessons.impedance_admittance import scenarios as sc
@@ -135,8 +130,10 @@ from lessons.impedance_admittance.model import (
     expected_mass_kg,
     expected_stiffness_n_m,
     impedance_of,
+    joint_angles_of,
     nominal_model,
     scenario_of,
+    wall_stiffness_n_m,
 )
 from lessons.impedance_admittance.report import (
     COMPARISON_HEADER,
@@ -190,7 +187,7 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
     """The arm at rest at the start target; the scenario drives x_d."""
     config = config_of(params)
     dt_s = 1.0 / config.control_rate_hz
-    q0 = joint_angles_at(model, *sc.START_M)
+    q0 = np.array(joint_angles_of(model, *sc.START_M))
     controller = sc.ScenarioController(inner_controller(model, params, dt_s), scenario_of(params))
     simulation = Simulation(model, controller, StepReference.constant(q0), config, initial_q_rad=q0)
     _apply_plant(simulation, params)
@@ -334,8 +331,8 @@ def shoulder_step(result: SimulationResult) -> StepMetrics:
     if result.diverged or np.count_nonzero(window & (trace.t_s >= sc.MOVE_START_S)) < 10:
         return StepMetrics.not_measured()
     model = nominal_model()
-    start = joint_angles_at(model, *sc.START_M)[0]
-    target = joint_angles_at(model, *sc.FREE_END_M)[0]
+    start = joint_angles_of(model, *sc.START_M)[0]
+    target = joint_angles_of(model, *sc.FREE_END_M)[0]
     return step_metrics(
         trace.t_s[window],
         trace.q[window, 0],
@@ -350,10 +347,7 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
     """This run's measurements (no comparison): the wall by a MuJoCo probe, the rest from the
     trace (NaN where the run ended before a phase)."""
     model, trace = nominal_model(), result.trace
-    environment = environment_of(params)
-    wall = (
-        measure_stiffness(model, environment).stiffness_n_m if environment.has_surface else math.nan
-    )
+    wall = wall_stiffness_n_m(environment_of(params))
     expected_mass = expected_mass_kg(params)
     ratio = params.damping_x_n_s_m / (2 * math.sqrt(params.stiffness_x_n_m * expected_mass))
     if len(trace) < 10:
@@ -364,7 +358,7 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
             result.diverged,
         )
     else:
-        tip = sc.tip_trace(model, trace)
+        tip = sc.nominal_tip_trace(model, trace)
         scenario = scenario_of(params)
         dt_s = float(trace.t_s[1] - trace.t_s[0])
         identified = sc.identify(trace.t_s, tip, params.push_force_n, dt_s)
@@ -401,9 +395,14 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
 def inner_kd_limit_at(model: mujoco.MjModel, q_rad: np.ndarray, dt_s: float) -> float:
     """The inner loop's K_D sampling limit 2/(h·λ_max(M⁻¹)) at ``q_rad`` [N·m·s/rad], with M
     from MuJoCo at that pose and h = ``dt_s`` the control period."""
-    task = TaskSpace(model)
-    task.update(q_rad)
-    return inner_damping_limit_nms_rad(task.mass_matrix, dt_s)
+    data = mujoco.MjData(model)  # not a TaskSpace: that would copy the model on every run
+    data.qpos[:] = q_rad
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    mujoco.mj_crb(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    return inner_damping_limit_nms_rad(mass_matrix, dt_s)
 
 
 def run_scenario(params: Params, duration_s: float = sc.SCENARIO_END_S) -> SimulationResult:
@@ -489,7 +488,7 @@ def _contact_outcome(metrics: Metrics, result: SimulationResult) -> ContactOutco
 
 def _contact_force(result: SimulationResult) -> ForceTrace:
     trace = result.trace
-    tip = sc.tip_trace(nominal_model(), trace)
+    tip = sc.nominal_tip_trace(nominal_model(), trace)
     contact = trace.t_s >= sc.APPROACH_START_S - 0.1
     return trace.t_s[contact], -tip.external_force_n[contact, 0]
 

@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, field
 
 import mujoco
+import numpy as np
 
 from lab.analysis.step_metrics import StepMetrics
 from lab.controllers.impedance import CartesianImpedance
@@ -20,6 +21,7 @@ from lab.sim.environment import (
     Environment,
     damping_for_ratio,
     joint_angles_at,
+    measure_stiffness,
 )
 from lessons.impedance_admittance import scenarios as sc
 
@@ -356,12 +358,22 @@ def nominal_model() -> mujoco.MjModel:
     return load_model(MODEL_FILE)
 
 
-def _task_at_rest() -> TaskSpace:
-    """The task space at the end of the free move, where the push probes the tip."""
+@functools.lru_cache(maxsize=8)
+def joint_angles_of(model: mujoco.MjModel, x_m: float, z_m: float) -> tuple[float, ...]:
+    """:func:`~lab.sim.environment.joint_angles_at`, once per model and point (an IK from a
+    guess and a copy of the model: milliseconds each run otherwise) [rad]."""
+    return tuple(float(q) for q in joint_angles_at(model, x_m, z_m))
+
+
+@functools.cache
+def _task_at_rest() -> tuple[float, float]:
+    """At the end of the free move, where the push probes the tip: (Λ_xx [kg], (J Jᵀ)_xx [m²])
+    of the nominal model."""
     model = nominal_model()
     task = TaskSpace(model)
-    task.update(joint_angles_at(model, *sc.FREE_END_M))
-    return task
+    task.update(np.array(joint_angles_of(model, *sc.FREE_END_M)))
+    jacobian = task.jacobian
+    return float(task.task_inertia_kg[0, 0]), float((jacobian @ jacobian.T)[0, 0])
 
 
 def expected_mass_kg(params: Params) -> float:
@@ -369,7 +381,7 @@ def expected_mass_kg(params: Params) -> float:
     of the free move (plain impedance)."""
     if params.controller == "admittance" or params.inertia_shaping:
         return params.mass_x_kg
-    return float(_task_at_rest().task_inertia_kg[0, 0])
+    return _task_at_rest()[0]
 
 
 def expected_stiffness_n_m(params: Params) -> float:
@@ -381,8 +393,14 @@ def expected_stiffness_n_m(params: Params) -> float:
     """
     if params.controller != "admittance":
         return params.stiffness_x_n_m
-    jacobian = _task_at_rest().jacobian
-    compliance = 1.0 / params.stiffness_x_n_m + float((jacobian @ jacobian.T)[0, 0]) / (
-        params.inner_kp_nm_rad
-    )
+    compliance = 1.0 / params.stiffness_x_n_m + _task_at_rest()[1] / params.inner_kp_nm_rad
     return 1.0 / compliance
+
+
+@functools.lru_cache(maxsize=64)
+def wall_stiffness_n_m(environment: Environment) -> float:
+    """The surface's static stiffness as MuJoCo renders it (a probe of the nominal model, once
+    per environment: it steps MuJoCo for a while) [N/m]; NaN in free space."""
+    if not environment.has_surface:
+        return math.nan
+    return measure_stiffness(nominal_model(), environment).stiffness_n_m

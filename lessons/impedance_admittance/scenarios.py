@@ -19,6 +19,7 @@ the true wrist sensor), so the same numbers come out of a headless run and of th
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -56,14 +57,33 @@ PROBE_SOURCE = "stiffness_probe"
 FloatArray = np.ndarray
 
 
+def minimum_jerk_profile(t_s: float, t0_s: float, duration_s: float) -> tuple[float, float]:
+    """(shape, rate) of a minimum-jerk move at t: the fraction of the way done, 10 s³ − 15 s⁴ +
+    6 s⁵ with s = (t − t0) / T clipped to [0, 1], and its time derivative [1/s] (plain floats:
+    this runs every control period)."""
+    s = min(max((t_s - t0_s) / duration_s, 0.0), 1.0)
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration_s if 0.0 < s < 1.0 else 0.0
+    return shape, rate
+
+
 def minimum_jerk(
     t_s: float, start: FloatArray, end: FloatArray, t0_s: float, duration_s: float
 ) -> tuple[FloatArray, FloatArray]:
     """Position and velocity of a minimum-jerk move from ``start`` to ``end`` [m], [m/s]."""
-    s = min(max((t_s - t0_s) / duration_s, 0.0), 1.0)
-    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
-    rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration_s if 0.0 < s < 1.0 else 0.0
+    shape, rate = minimum_jerk_profile(t_s, t0_s, duration_s)
     return start + (end - start) * shape, (end - start) * rate
+
+
+def minimum_jerk_profiles(
+    t_s: FloatArray, t0_s: float, duration_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`minimum_jerk_profile` at every time of ``t_s`` at once, shape (N,) each."""
+    s = np.clip((np.asarray(t_s, dtype=float) - t0_s) / duration_s, 0.0, 1.0)
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    moving = (s > 0.0) & (s < 1.0)
+    rate = np.where(moving, (30 * s**2 - 60 * s**3 + 30 * s**4) / duration_s, 0.0)
+    return shape, rate
 
 
 @dataclass(frozen=True)
@@ -80,15 +100,49 @@ class Scenario:
 
     def target(self, t_s: float) -> tuple[FloatArray, FloatArray]:
         """(x_d, ẋ_d) on the task axes at t [m], [m/s]."""
-        start, free_end = np.array(START_M), np.array(FREE_END_M)
+        x, z, vx, vz = self.target_floats(t_s)
+        return np.array([x, z]), np.array([vx, vz])
+
+    def target_floats(self, t_s: float) -> tuple[float, float, float, float]:
+        """(x_d, z_d, ẋ_d, ż_d) at t [m], [m/s], as plain floats (the per-period path)."""
         if t_s < APPROACH_START_S:
-            return minimum_jerk(t_s, start, free_end, MOVE_START_S, MOVE_DURATION_S)
-        contact = np.array(self.contact_target_m)
-        return minimum_jerk(t_s, free_end, contact, APPROACH_START_S, self.approach_time_s)
+            (x0, z0), (x1, z1) = START_M, FREE_END_M
+            shape, rate = minimum_jerk_profile(t_s, MOVE_START_S, MOVE_DURATION_S)
+        else:
+            (x0, z0), (x1, z1) = FREE_END_M, self.contact_target_m
+            shape, rate = minimum_jerk_profile(t_s, APPROACH_START_S, self.approach_time_s)
+        return (
+            x0 + (x1 - x0) * shape,
+            z0 + (z1 - z0) * shape,
+            (x1 - x0) * rate,
+            (z1 - z0) * rate,
+        )
 
     def targets(self, t_s: FloatArray) -> FloatArray:
         """x_d at each time [m], shape (N, 2)."""
-        return np.array([self.target(float(t))[0] for t in t_s]).reshape(len(t_s), 2)
+        return self.targets_and_rates(t_s)[0]
+
+    def targets_and_rates(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(x_d, ẋ_d) at each time [m], [m/s], shape (N, 2) each (vectorised :meth:`target`)."""
+        t = np.asarray(t_s, dtype=float).reshape(-1)
+        free_shape, free_rate = minimum_jerk_profiles(t, MOVE_START_S, MOVE_DURATION_S)
+        approach_shape, approach_rate = minimum_jerk_profiles(
+            t, APPROACH_START_S, self.approach_time_s
+        )
+        free = (t < APPROACH_START_S)[:, None]
+        start, free_end = np.array(START_M), np.array(FREE_END_M)
+        contact = np.array(self.contact_target_m)
+        position = np.where(
+            free,
+            start + (free_end - start) * free_shape[:, None],
+            free_end + (contact - free_end) * approach_shape[:, None],
+        )
+        velocity = np.where(
+            free,
+            (free_end - start) * free_rate[:, None],
+            (contact - free_end) * approach_rate[:, None],
+        )
+        return position, velocity
 
 
 def push_forces(push_n: float, site: str = "ee") -> tuple[SiteForce, ...]:
@@ -137,9 +191,12 @@ class ScenarioController:
         self.inner.xd_d_m_s = np.zeros(3)
 
     def _follow(self, t_s: float) -> None:
-        position, velocity = self.scenario.target(t_s)
-        self.inner.x_d_m = np.array([position[0], 0.0, position[1]])
-        self.inner.xd_d_m_s = np.array([velocity[0], 0.0, velocity[1]])
+        x, z, vx, vz = self.scenario.target_floats(t_s)
+        # In place, element by element: new arrays every period cost more than the arithmetic.
+        inner = self.inner
+        x_d, xd_d = inner.x_d_m, inner.xd_d_m_s
+        x_d[0], x_d[1], x_d[2] = x, 0.0, z
+        xd_d[0], xd_d[1], xd_d[2] = vx, 0.0, vz
 
     def compute(self, observation: Observation) -> Command:
         if self.scheduled:
@@ -167,25 +224,54 @@ class TipTrace:
 
 
 def tip_trace(model: mujoco.MjModel, trace: Trace) -> TipTrace:
-    """Forward kinematics and the rotated sensor force of every sample (MuJoCo's own FK)."""
+    """Forward kinematics and the rotated sensor force of every sample (MuJoCo's own FK).
+
+    The loop only copies MuJoCo's results into (N, ...) arrays; the products J q̇ and R·reading
+    are taken for all samples at once afterwards (per-sample numpy calls cost more than FK).
+    """
     data = mujoco.MjData(model)
     site = int(model.site("ee").id)
     sensor_site = int(model.site("ee_sensor").id)
     address = int(model.sensor("ee_force").adr[0])
     count = len(trace)
-    position, velocity, force = np.zeros((count, 2)), np.zeros((count, 2)), np.zeros((count, 2))
-    jacobian = np.zeros((3, model.nv))
-    for k in range(count):
-        data.qpos[:] = trace.q[k]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        mujoco.mj_jacSite(model, data, jacobian, None, site)
-        position[k] = data.site_xpos[site][[0, 2]]
-        velocity[k] = (jacobian @ trace.qd[k])[[0, 2]]
-        if trace.sensors.shape[1]:
-            rotation = data.site_xmat[sensor_site].reshape(3, 3)
-            force[k] = (-(rotation @ trace.sensors[k, address : address + 3]))[[0, 2]]
-    return TipTrace(position, velocity, force)
+    positions, jacobians = np.zeros((count, 3)), np.zeros((count, 3, model.nv))
+    rotations = np.zeros((count, 9))
+    qpos, site_xpos, site_xmat = data.qpos, data.site_xpos[site], data.site_xmat[sensor_site]
+    kinematics, com_position, jacobian_site = (
+        mujoco.mj_kinematics,
+        mujoco.mj_comPos,
+        mujoco.mj_jacSite,
+    )
+    for k, q in enumerate(trace.q):
+        qpos[:] = q
+        kinematics(model, data)
+        com_position(model, data)
+        jacobian_site(model, data, jacobians[k], None, site)
+        positions[k] = site_xpos
+        rotations[k] = site_xmat
+    velocity = np.einsum("kij,kj->ki", jacobians[:, [0, 2]], trace.qd)
+    force = np.zeros((count, 2))
+    if trace.sensors.shape[1]:
+        reading = trace.sensors[:, address : address + 3]
+        world = np.einsum("kij,kj->ki", rotations.reshape(count, 3, 3), reading)
+        force = -world[:, [0, 2]]
+    return TipTrace(positions[:, [0, 2]], velocity, force)
+
+
+#: tip_trace per trace still alive: id → (a weak reference to it, the model, the result).
+_TIP_TRACES: dict[int, tuple[weakref.ref[Trace], mujoco.MjModel, TipTrace]] = {}
+
+
+def nominal_tip_trace(model: mujoco.MjModel, trace: Trace) -> TipTrace:
+    """:func:`tip_trace`, computed once per trace and model (the lesson's nominal model): the
+    measurement and the report of one run share it. Forgotten when the trace is."""
+    key = id(trace)
+    cached = _TIP_TRACES.get(key)
+    if cached is not None and cached[0]() is trace and cached[1] is model:
+        return cached[2]
+    tip = tip_trace(model, trace)
+    _TIP_TRACES[key] = (weakref.ref(trace, lambda _: _TIP_TRACES.pop(key, None)), model, tip)
+    return tip
 
 
 # -- measurements -------------------------------------------------------------------------------
@@ -351,9 +437,8 @@ def commanded_force_x_n(
     K_d (x_d − x_c), with x_c the inner loop's reference, recovered from its P term
     (q_ref = q + p / K_p) by forward kinematics.
     """
-    targets = scenario.targets(t_s)
+    targets, rates = scenario.targets_and_rates(t_s)
     if kind == "impedance" or inner_p_nm is None or inner_kp_nm_rad <= 0:
-        rates = np.array([scenario.target(float(t))[1] for t in t_s]).reshape(len(t_s), 2)
         return stiffness_n_m[0] * (targets[:, 0] - tip.position_m[:, 0]) + damping_n_s_m[0] * (
             rates[:, 0] - tip.velocity_m_s[:, 0]
         )
