@@ -3,20 +3,26 @@
 from __future__ import annotations
 
 import math
+import weakref
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
 from lab.lesson import (
     ExperimentResult,
     LessonRun,
 )
 from lab.plots.contact import (
+    ContactForcePlot,
+    ForceDisplacementPlot,
+    TextTable,
+    TrackingPlot,
     draw_comparison_table,
-    draw_contact_force,
-    draw_force_displacement,
-    draw_tracking,
 )
+from lab.plots.render import BlittedFigure, register_blitter
 from lessons.impedance_admittance import scenarios as sc
 from lessons.impedance_admittance.model import (
     STIFF_WALL_N_M,
@@ -177,9 +183,30 @@ def run_rows(run: LessonRun[Params, Metrics]) -> list[list[str]]:
     ]
 
 
-def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Tracking, force vs displacement, contact force over time, and the table."""
-    params, metrics, trace = run.params, run.metrics, run.result.trace
+@dataclass(frozen=True)
+class _Report:
+    """The report's artists on one figure, built once (see :func:`draw_report`)."""
+
+    structure: tuple[object, ...]
+    tracking: TrackingPlot
+    stiffness: ForceDisplacementPlot
+    force: ContactForcePlot
+    table: TextTable
+    suptitle: Text
+    blitted: BlittedFigure
+
+    def is_on(self, figure: Figure) -> bool:
+        """Whether the figure still shows these artists (not cleared or drawn over since)."""
+        axes = (self.tracking.axes, self.stiffness.axes, self.force.axes)
+        return len(figure.axes) == 4 and all(a in figure.axes for a in axes)
+
+
+_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
+
+
+def _build(
+    figure: Figure, header: tuple[str, ...], n_rows: int, widths: tuple[float, ...]
+) -> _Report:
     figure.clear()
     # A fixed layout: constrained layout re-measures every text and took half the draw time.
     figure.set_layout_engine(None)
@@ -194,85 +221,135 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
         wspace=0.38,
         hspace=0.42,
     )
-    tracking, stiffness, force = (figure.add_subplot(grid[0, k]) for k in range(3))
-    table = figure.add_subplot(grid[1, :])
-    model, scenario = nominal_model(), scenario_of(params)
-    if len(trace) >= 10:
-        tip = sc.tip_trace(model, trace)
-        free = trace.t_s < sc.APPROACH_START_S
-        draw_tracking(
-            tracking,
-            trace.t_s[free],
-            tip.position_m[free],
-            scenario.targets(trace.t_s[free]),
-            title=f"free motion: {_cell(metrics.free_rest_error_mm, '.3g')} mm at rest",
-        )
-        tracking.axvspan(sc.PUSH_START_S, sc.RELEASE_S, color="0.85", alpha=0.6, linewidth=0)
-        tracking.text(
-            sc.PUSH_START_S + 0.02,
-            0.02,
-            "push",
-            fontsize=6,
-            transform=tracking.get_xaxis_transform(),
-        )
-        identified = sc.identify(
-            trace.t_s, tip, params.push_force_n, float(trace.t_s[1] - trace.t_s[0])
-        )
-        draw_force_displacement(
-            stiffness,
-            identified.displacement_m,
-            identified.force_n,
-            params.stiffness_x_n_m,
-            measured_stiffness_n_m=identified.stiffness_n_m,
-            title=f"push: K = {_cell(metrics.measured_stiffness_n_m, '.0f')} N/m, "
-            f"ζ = {_cell(metrics.measured_damping_ratio, '.2f')}",
-        )
-        contact = trace.t_s >= sc.APPROACH_START_S - 0.1
-        commanded = sc.commanded_force_x_n(
-            params.controller,
-            (params.stiffness_x_n_m, params.stiffness_z_n_m),
-            (params.damping_x_n_s_m, params.damping_z_n_s_m),
-            trace.t_s[contact],
-            sc.TipTrace(
-                tip.position_m[contact], tip.velocity_m_s[contact], tip.external_force_n[contact]
-            ),
-            scenario,
-            trace.terms["p"][contact] if "p" in trace.terms else None,
-            params.inner_kp_nm_rad,
-            model,
-            trace.q[contact],
-        )
-        draw_contact_force(
-            force,
-            trace.t_s[contact],
-            commanded,
-            -tip.external_force_n[contact, 0],
-            title=f"contact ({params.environment}): {metrics.contact_behaviour}",
-        )
+    tracking_axes, stiffness_axes, force_axes = (figure.add_subplot(grid[0, k]) for k in range(3))
+    tracking = TrackingPlot(tracking_axes)
+    tracking_axes.axvspan(sc.PUSH_START_S, sc.RELEASE_S, color="0.85", alpha=0.6, linewidth=0)
+    tracking_axes.text(
+        sc.PUSH_START_S + 0.02,
+        0.02,
+        "push",
+        fontsize=6,
+        transform=tracking_axes.get_xaxis_transform(),
+    )
+    stiffness = ForceDisplacementPlot(stiffness_axes)
+    force = ContactForcePlot(force_axes)
+    table = TextTable(figure.add_subplot(grid[1, :]), header, n_rows, column_widths=widths)
+    suptitle = figure.suptitle("", fontsize=8, color="#d62728")
+    changing = [
+        *tracking.changing,
+        *stiffness.changing,
+        *force.changing,
+        *table.changing,
+        suptitle,
+    ]
+    blitted = BlittedFigure(figure, changing)
+    register_blitter(figure, blitted)
+    return _Report((header, n_rows, widths), tracking, stiffness, force, table, suptitle, blitted)
+
+
+def _report_on(
+    figure: Figure, header: tuple[str, ...], n_rows: int, widths: tuple[float, ...]
+) -> _Report:
+    """The figure's report artists, built on the first call (or when the table's shape or the
+    figure changed)."""
+    report = _REPORTS.get(figure)
+    if report is None or report.structure != (header, n_rows, widths) or not report.is_on(figure):
+        report = _REPORTS[figure] = _build(figure, header, n_rows, widths)
+    return report
+
+
+def _table_of(
+    run: LessonRun[Params, Metrics],
+) -> tuple[tuple[str, ...], list[list[str]], str, tuple[float, ...]]:
+    """(header, rows, title, column widths) of the report's table."""
+    params, metrics = run.params, run.metrics
     if metrics.comparison:
-        draw_comparison_table(
-            table,
+        title = (
+            f"textbook vs measured: same scenario, friction {params.joint_friction_nm:g} N·m; "
+            "stiff wall 3·10⁵ N/m"
+        )
+        return (
             COMPARISON_HEADER,
             comparison_rows(params, metrics.comparison),
-            title=f"textbook vs measured: same scenario, friction {params.joint_friction_nm:g} N·m; "
-            "stiff wall 3·10⁵ N/m",
-            column_widths=COMPARISON_WIDTHS,
+            title,
+            COMPARISON_WIDTHS,
         )
-    else:
-        draw_comparison_table(
-            table,
-            ("this run", "measured", "designed / set"),
-            run_rows(run),
-            title=f"{params.controller}: measured on this run · "
-            f"{sum(c.passed for c in run.challenges)}/{len(run.challenges)} challenges",
-            column_widths=(0.3, 0.22, 0.48),
+    title = (
+        f"{params.controller}: measured on this run · "
+        f"{sum(c.passed for c in run.challenges)}/{len(run.challenges)} challenges"
+    )
+    return ("this run", "measured", "designed / set"), run_rows(run), title, (0.3, 0.22, 0.48)
+
+
+def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    """Tracking, force vs displacement, contact force over time, and the table.
+
+    Built on the figure's first call and then updated in place and blitted (the background —
+    axes, labels, static legends — is redrawn only when an axis' rounded limits change).
+    """
+    header, rows, title, widths = _table_of(run)
+    report = _report_on(figure, header, len(rows), widths)
+    report.table.update(rows, title=title)
+    view = _show_run(report, run)
+    divergence = run.result.divergence if run.diverged else None
+    report.suptitle.set_text(
+        "" if divergence is None else f"DIVERGED at {divergence.time_s:.2f} s: {divergence.reason}"
+    )
+    report.blitted.view = (view, report.table.row_labels)
+
+
+def _show_run(report: _Report, run: LessonRun[Params, Metrics]) -> tuple[object, ...]:
+    """Put the run's curves and titles on the three plots; return their limits (the view)."""
+    params, metrics, trace = run.params, run.metrics, run.result.trace
+    if len(trace) < 10:  # too short to measure: empty plots
+        empty, empty_2 = np.zeros(0), np.zeros((0, 2))
+        return (
+            report.tracking.update(empty, empty_2, empty_2),
+            report.stiffness.update(empty, empty, params.stiffness_x_n_m),
+            report.force.update(empty, empty, empty),
         )
-    if run.diverged and run.result.divergence is not None:
-        figure.suptitle(
-            f"DIVERGED at {run.result.divergence.time_s:.2f} s: {run.result.divergence.reason}",
-            fontsize=8,
-            color="#d62728",
-        )
+    model, scenario = nominal_model(), scenario_of(params)
+    tip = sc.nominal_tip_trace(model, trace)
+    free = trace.t_s < sc.APPROACH_START_S
+    tracking_view = report.tracking.update(
+        trace.t_s[free],
+        tip.position_m[free],
+        scenario.targets(trace.t_s[free]),
+        title=f"free motion: {_cell(metrics.free_rest_error_mm, '.3g')} mm at rest",
+    )
+    identified = sc.identify(
+        trace.t_s, tip, params.push_force_n, float(trace.t_s[1] - trace.t_s[0])
+    )
+    stiffness_view = report.stiffness.update(
+        identified.displacement_m,
+        identified.force_n,
+        params.stiffness_x_n_m,
+        measured_stiffness_n_m=identified.stiffness_n_m,
+        title=f"push: K = {_cell(metrics.measured_stiffness_n_m, '.0f')} N/m, "
+        f"ζ = {_cell(metrics.measured_damping_ratio, '.2f')}",
+    )
+    contact = trace.t_s >= sc.APPROACH_START_S - 0.1
+    commanded = sc.commanded_force_x_n(
+        params.controller,
+        (params.stiffness_x_n_m, params.stiffness_z_n_m),
+        (params.damping_x_n_s_m, params.damping_z_n_s_m),
+        trace.t_s[contact],
+        sc.TipTrace(
+            tip.position_m[contact], tip.velocity_m_s[contact], tip.external_force_n[contact]
+        ),
+        scenario,
+        trace.terms["p"][contact] if "p" in trace.terms else None,
+        params.inner_kp_nm_rad,
+        model,
+        trace.q[contact],
+    )
+    force_view = report.force.update(
+        trace.t_s[contact],
+        commanded,
+        -tip.external_force_n[contact, 0],
+        title=f"contact ({params.environment}): {metrics.contact_behaviour}",
+    )
+    return tracking_view, stiffness_view, force_view
 
 
 def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
