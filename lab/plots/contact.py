@@ -74,31 +74,67 @@ def _finite_max_abs(*arrays: np.ndarray) -> float:
 
 
 class OverlaidText(Artist):
-    """A text inside a composite artist (a table cell, a legend label), drawn on its own.
+    """A text inside a composite artist (a table cell, a legend label) or an axes title, drawn
+    on its own over a blitted background.
 
     Blitting draws a composite whole, and a table's ~30 texts cost ~100 ms (glyphs are rendered
     at every draw). With the text wrapped here the composite (cell frames, static labels) stays
     in the background and only this text is drawn over it: while animated the text is hidden
     from the composite's own draw (the composite still places it), and :meth:`draw` shows it.
     A full draw (``set_animated(False)``) leaves it to the composite again.
+
+    With ``reuse_pixels`` (only for a text over a static background that no other changing
+    artist reaches: a table cell, a title outside the data area) the pixels of the last few
+    texts shown are kept and pasted back when the same text comes again at the same place.
+
+    Args:
+        text: The composite's text (or the axes' title).
+        reuse_pixels: Keep the rendered pixels, keyed by the text and its place.
+        in_composite: Whether the text is drawn by a composite (False: by its axes).
     """
 
-    def __init__(self, text: Text) -> None:
+    #: How many renderings of one text are kept.
+    KEPT = 4
+
+    def __init__(
+        self, text: Text, *, reuse_pixels: bool = False, in_composite: bool = True
+    ) -> None:
         super().__init__()
         self.text = text
+        self.reuse_pixels = reuse_pixels
+        self.in_composite = in_composite
+        self._pixels: dict[tuple[object, ...], object] = {}
 
     def set_animated(self, b: bool) -> None:
         super().set_animated(b)
-        self.text.set_visible(not b)
+        if self.in_composite:  # a composite draws its children whether animated or not
+            self.text.set_visible(not b)
+        else:  # an axes' own text (a title): skipped by the axes' draw, which still places it
+            self.text.set_animated(b)
 
     def draw(self, renderer: RendererBase) -> None:
         if not self.get_visible() or not self.text.get_text():
             return
-        self.text.set_visible(True)
+        self.text.set_visible(True)  # (a hidden text has no extent)
         try:
-            self.text.draw(renderer)
+            if self.reuse_pixels and hasattr(renderer, "copy_from_bbox"):
+                self._draw_or_paste(renderer)
+            else:
+                self.text.draw(renderer)
         finally:
-            self.text.set_visible(not self.get_animated())
+            self.text.set_visible(not (self.in_composite and self.get_animated()))
+
+    def _draw_or_paste(self, renderer: RendererBase) -> None:
+        extent = self.text.get_window_extent(renderer).padded(2)
+        key = (self.text.get_text(), *(round(v) for v in extent.bounds))
+        pixels = self._pixels.get(key)
+        if pixels is not None:
+            renderer.restore_region(pixels)  # type: ignore[attr-defined]
+            return
+        self.text.draw(renderer)
+        if len(self._pixels) >= self.KEPT:
+            self._pixels.pop(next(iter(self._pixels)))
+        self._pixels[key] = renderer.copy_from_bbox(extent)  # type: ignore[attr-defined]
 
 
 class ForceDisplacementPlot:
@@ -160,7 +196,7 @@ class ForceDisplacementPlot:
         y_limit = nice_ceiling(1.05 * max(_finite_max_abs(*y_values), 1e-9))  # type: ignore[arg-type]
         self.axes.set_xlim(-x_limit, x_limit)
         self.axes.set_ylim(-y_limit, y_limit)
-        self.title.set_text(title)
+        self.title.text.set_text(title)
         return (-x_limit, x_limit, -y_limit, y_limit)
 
 
@@ -201,7 +237,7 @@ class ContactForcePlot:
         y_limits = rounded_out(both)
         self.axes.set_xlim(*x_limits)
         self.axes.set_ylim(*y_limits)
-        self.title.set_text(title)
+        self.title.text.set_text(title)
         return (*x_limits, *y_limits)
 
 
@@ -260,7 +296,7 @@ class TrackingPlot:
         y_limits = rounded_out(np.concatenate(shown) if shown else np.zeros(0))
         self.axes.set_xlim(*x_limits)
         self.axes.set_ylim(*y_limits)
-        self.title.set_text(title)
+        self.title.text.set_text(title)
         return (*x_limits, *y_limits)
 
 
@@ -307,11 +343,12 @@ class TextTable:
                 cell.get_text().set_fontweight("bold")
         self.table: Table = table
         self.cells = [
-            OverlaidText(table[row, column].get_text())
+            OverlaidText(table[row, column].get_text(), reuse_pixels=True)
             for row in range(1, n_rows + 1)
             for column in range(1, len(header))
         ]
-        self.title = axes.set_title("", fontsize=_SMALL + 0.5, loc="left")
+        title = axes.set_title("", fontsize=_SMALL + 0.5, loc="left")
+        self.title = OverlaidText(title, reuse_pixels=True, in_composite=False)
 
     @property
     def changing(self) -> list[Artist]:
@@ -332,7 +369,7 @@ class TextTable:
         for row_index, row in enumerate(rows, start=1):
             for column, text in enumerate(row):
                 self.table[row_index, column].get_text().set_text(text)
-        self.title.set_text(title)
+        self.title.text.set_text(title)
 
 
 def draw_force_displacement(
@@ -396,8 +433,9 @@ def draw_comparison_table(
     table.update(rows, title=title)
 
 
-def _finish(axes: Axes) -> Text:
+def _finish(axes: Axes) -> OverlaidText:
     """Ticks and grid of a contact plot; its (left) title, empty until an update sets it."""
     axes.tick_params(labelsize=_SMALL - 1)
     axes.grid(True, linewidth=0.3, alpha=0.5)
-    return axes.set_title("", fontsize=_SMALL + 0.5, loc="left")
+    title = axes.set_title("", fontsize=_SMALL + 0.5, loc="left")
+    return OverlaidText(title, reuse_pixels=True, in_composite=False)
