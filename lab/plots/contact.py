@@ -56,6 +56,17 @@ def rounded_out(values: np.ndarray, margin: float = 0.05) -> tuple[float, float]
     return step * math.floor(low / step), step * math.ceil(high / step)
 
 
+def rounded_away_from_zero(values: np.ndarray, margin: float = 0.05) -> tuple[float, float]:
+    """Limits that hold 0 and the finite values with ``margin`` of their span, each end rounded
+    away from zero to a nice number (a force peak near 26 N keeps 30 N while it moves)."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    low, high = min(float(finite.min()), 0.0), max(float(finite.max()), 0.0)
+    pad = margin * (high - low if high > low else 1.0)
+    return -nice_ceiling(pad - low), nice_ceiling(high + pad)
+
+
 def padded(values: np.ndarray, margin: float = 0.05) -> tuple[float, float]:
     """The finite values' range widened by ``margin`` of its span on each side (matplotlib's
     own autoscale margin, unrounded: for a time axis, whose samples a slider does not move)."""
@@ -234,7 +245,7 @@ class ContactForcePlot:
         self.measured.set_data(t_s, measured_n)
         x_limits = padded(np.asarray(t_s, dtype=float))
         both = np.concatenate([np.asarray(commanded_n, float), np.asarray(measured_n, float)])
-        y_limits = rounded_out(both)
+        y_limits = rounded_away_from_zero(both)
         self.axes.set_xlim(*x_limits)
         self.axes.set_ylim(*y_limits)
         self.title.text.set_text(title)
