@@ -139,8 +139,8 @@ from lessons.impedance_admittance.report import (
     COMPARISON_HEADER,
     comparison_rows,
     draw_comparison,
-    draw_report,
 )
+from lessons.impedance_admittance.report_figure import draw_report
 
 
 def inner_controller(model: mujoco.MjModel, params: Params, dt_s: float) -> sc.TaskController:
