@@ -13,11 +13,7 @@ from lab.lesson import (
 )
 from lab.plots.contact import (
     draw_comparison_table,
-    draw_contact_force,
-    draw_force_displacement,
-    draw_tracking,
 )
-from lessons.impedance_admittance import scenarios as sc
 from lessons.impedance_admittance.model import (
     STIFF_WALL_N_M,
     ComparisonRow,
@@ -25,8 +21,6 @@ from lessons.impedance_admittance.model import (
     Metrics,
     Params,
     environment_of,
-    nominal_model,
-    scenario_of,
 )
 
 # -- the report ----------------------------------------------------------------------------------
@@ -41,7 +35,7 @@ TEXTBOOK = {
 }
 
 
-def _cell(value: Any, fmt: str, unit: str = "") -> str:
+def cell(value: Any, fmt: str, unit: str = "") -> str:
     """A number with its unit for a table cell; "–" where it was not measured."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "–"
@@ -52,11 +46,11 @@ def _behaviour(outcome: ContactOutcome) -> str:
     """E.g. "stable, settles 0.10 s" or "chattering"."""
     if outcome.behaviour != "stable":
         return outcome.behaviour
-    return f"stable, settles {_cell(outcome.settling_time_s, '.2f', ' s')}"
+    return f"stable, settles {cell(outcome.settling_time_s, '.2f', ' s')}"
 
 
 def _measured_vs_claimed(measured: float, claimed: float, fmt: str) -> str:
-    return f"{_cell(measured, fmt)} ({_cell(claimed, fmt)})"
+    return f"{cell(measured, fmt)} ({cell(claimed, fmt)})"
 
 
 def comparison_rows(params: Params, comparison: dict[str, ComparisonRow]) -> list[list[str]]:
@@ -67,19 +61,19 @@ def comparison_rows(params: Params, comparison: dict[str, ComparisonRow]) -> lis
     def settling(row: ComparisonRow) -> str:
         if row.contact_behaviour == "chattering":
             return "never (chatters)"
-        return _cell(row.contact_settling_time_s, ".2f", " s")
+        return cell(row.contact_settling_time_s, ".2f", " s")
 
     return [
         ["hardware", *TEXTBOOK["hardware"], "torque", "joint PD + F/T"],
         [
             "free-motion error at rest",
             *TEXTBOOK["free"],
-            *(_cell(row.free_rest_error_mm, ".3g", " mm") for row in sides),
+            *(cell(row.free_rest_error_mm, ".3g", " mm") for row in sides),
         ],
         [
             "contact-force overshoot",
             *TEXTBOOK["overshoot"],
-            *(_cell(row.contact_overshoot_pct, ".0f", " %") for row in sides),
+            *(cell(row.contact_overshoot_pct, ".0f", " %") for row in sides),
         ],
         ["contact settling (±5 %)", *TEXTBOOK["settling"], *(settling(row) for row in sides)],
         [
@@ -124,34 +118,34 @@ def run_rows(run: LessonRun[Params, Metrics]) -> list[list[str]]:
     return [
         [
             "measured wall stiffness",
-            _cell(m.measured_wall_stiffness_n_m, ".3g", " N/m"),
+            cell(m.measured_wall_stiffness_n_m, ".3g", " N/m"),
             f"slider {environment_of(p).stiffness_n_m:.3g} N/m",
         ],
         [
             "stiffness x",
-            _cell(m.measured_stiffness_n_m, ".0f", " N/m"),
+            cell(m.measured_stiffness_n_m, ".0f", " N/m"),
             f"claimed {m.expected_stiffness_n_m:.0f} N/m (K_d {p.stiffness_x_n_m:g})",
         ],
         [
             "damping x",
-            _cell(m.measured_damping_n_s_m, ".1f", " N·s/m"),
+            cell(m.measured_damping_n_s_m, ".1f", " N·s/m"),
             f"B_d {p.damping_x_n_s_m:g} N·s/m",
         ],
         [
             "apparent mass x",
-            _cell(m.measured_mass_kg, ".2f", " kg"),
+            cell(m.measured_mass_kg, ".2f", " kg"),
             f"claimed {m.expected_mass_kg:.2f} kg",
         ],
         [
             "damping ratio x",
-            _cell(m.measured_damping_ratio, ".2f"),
+            cell(m.measured_damping_ratio, ".2f"),
             f"claimed {m.expected_damping_ratio:.2f}",
         ],
         *(
             [
                 [
                     "inner K_D limit (≈ chatter onset)",
-                    _cell(m.inner_kd_limit_nms_rad, ".0f", " N·m·s/rad"),
+                    cell(m.inner_kd_limit_nms_rad, ".0f", " N·m·s/rad"),
                     f"inner K_D {p.inner_kd_nms_rad:g} N·m·s/rad"
                     + (
                         " (above the limit)"
@@ -165,114 +159,16 @@ def run_rows(run: LessonRun[Params, Metrics]) -> list[list[str]]:
         ),
         [
             "free-motion error at rest",
-            _cell(m.free_rest_error_mm, ".3g", " mm"),
+            cell(m.free_rest_error_mm, ".3g", " mm"),
             f"friction {p.joint_friction_nm:g} N·m",
         ],
         [
             "contact",
             m.contact_behaviour,
-            f"overshoot {_cell(m.contact_overshoot_pct, '.0f', ' %')}, settles "
-            f"{_cell(m.contact_settling_time_s, '.2f', ' s')}, contact lost {m.contact_losses}×",
+            f"overshoot {cell(m.contact_overshoot_pct, '.0f', ' %')}, settles "
+            f"{cell(m.contact_settling_time_s, '.2f', ' s')}, contact lost {m.contact_losses}×",
         ],
     ]
-
-
-def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Tracking, force vs displacement, contact force over time, and the table."""
-    params, metrics, trace = run.params, run.metrics, run.result.trace
-    figure.clear()
-    # A fixed layout: constrained layout re-measures every text and took half the draw time.
-    figure.set_layout_engine(None)
-    grid = figure.add_gridspec(
-        2,
-        3,
-        height_ratios=(1.0, 1.0),
-        left=0.075,
-        right=0.985,
-        top=0.94,
-        bottom=0.02,
-        wspace=0.38,
-        hspace=0.42,
-    )
-    tracking, stiffness, force = (figure.add_subplot(grid[0, k]) for k in range(3))
-    table = figure.add_subplot(grid[1, :])
-    model, scenario = nominal_model(), scenario_of(params)
-    if len(trace) >= 10:
-        tip = sc.tip_trace(model, trace)
-        free = trace.t_s < sc.APPROACH_START_S
-        draw_tracking(
-            tracking,
-            trace.t_s[free],
-            tip.position_m[free],
-            scenario.targets(trace.t_s[free]),
-            title=f"free motion: {_cell(metrics.free_rest_error_mm, '.3g')} mm at rest",
-        )
-        tracking.axvspan(sc.PUSH_START_S, sc.RELEASE_S, color="0.85", alpha=0.6, linewidth=0)
-        tracking.text(
-            sc.PUSH_START_S + 0.02,
-            0.02,
-            "push",
-            fontsize=6,
-            transform=tracking.get_xaxis_transform(),
-        )
-        identified = sc.identify(
-            trace.t_s, tip, params.push_force_n, float(trace.t_s[1] - trace.t_s[0])
-        )
-        draw_force_displacement(
-            stiffness,
-            identified.displacement_m,
-            identified.force_n,
-            params.stiffness_x_n_m,
-            measured_stiffness_n_m=identified.stiffness_n_m,
-            title=f"push: K = {_cell(metrics.measured_stiffness_n_m, '.0f')} N/m, "
-            f"ζ = {_cell(metrics.measured_damping_ratio, '.2f')}",
-        )
-        contact = trace.t_s >= sc.APPROACH_START_S - 0.1
-        commanded = sc.commanded_force_x_n(
-            params.controller,
-            (params.stiffness_x_n_m, params.stiffness_z_n_m),
-            (params.damping_x_n_s_m, params.damping_z_n_s_m),
-            trace.t_s[contact],
-            sc.TipTrace(
-                tip.position_m[contact], tip.velocity_m_s[contact], tip.external_force_n[contact]
-            ),
-            scenario,
-            trace.terms["p"][contact] if "p" in trace.terms else None,
-            params.inner_kp_nm_rad,
-            model,
-            trace.q[contact],
-        )
-        draw_contact_force(
-            force,
-            trace.t_s[contact],
-            commanded,
-            -tip.external_force_n[contact, 0],
-            title=f"contact ({params.environment}): {metrics.contact_behaviour}",
-        )
-    if metrics.comparison:
-        draw_comparison_table(
-            table,
-            COMPARISON_HEADER,
-            comparison_rows(params, metrics.comparison),
-            title=f"textbook vs measured: same scenario, friction {params.joint_friction_nm:g} N·m; "
-            "stiff wall 3·10⁵ N/m",
-            column_widths=COMPARISON_WIDTHS,
-        )
-    else:
-        draw_comparison_table(
-            table,
-            ("this run", "measured", "designed / set"),
-            run_rows(run),
-            title=f"{params.controller}: measured on this run · "
-            f"{sum(c.passed for c in run.challenges)}/{len(run.challenges)} challenges",
-            column_widths=(0.3, 0.22, 0.48),
-        )
-    if run.diverged and run.result.divergence is not None:
-        figure.suptitle(
-            f"DIVERGED at {run.result.divergence.time_s:.2f} s: {run.result.divergence.reason}",
-            fontsize=8,
-            color="#d62728",
-        )
 
 
 def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
