@@ -10,10 +10,13 @@ from typing import Any
 #: a scene's shaders on the page's thread: on a busy machine a page can stop answering for 20 s
 #: and more (measured: 15-25 s for the impedance lesson), and keys typed meanwhile land after it.
 PAGE_WAIT_S = 90.0
+#: How long a test waits by default on a server thread (a session, frames, a report) [s]: what
+#: takes 1 s on a quiet machine took over 10 s while other work loaded both cores.
+SERVER_WAIT_S = 30.0
 
 
 def wait_until(
-    condition: Callable[[], bool], timeout_s: float = 10.0, what: str = "condition"
+    condition: Callable[[], bool], timeout_s: float = SERVER_WAIT_S, what: str = "condition"
 ) -> None:
     """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s``."""
     deadline = time.perf_counter() + timeout_s

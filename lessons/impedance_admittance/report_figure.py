@@ -9,7 +9,6 @@ limits or the table's shape change.
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +17,7 @@ from matplotlib.text import Text
 
 from lab.lesson import LessonRun
 from lab.plots.contact import ContactForcePlot, ForceDisplacementPlot, TextTable, TrackingPlot
-from lab.plots.render import BlittedFigure, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter
 from lessons.impedance_admittance import scenarios as sc
 from lessons.impedance_admittance.model import Metrics, Params, nominal_model, scenario_of
 from lessons.impedance_admittance.report import (
@@ -46,9 +45,6 @@ class _Report:
         """Whether the figure still shows these artists (not cleared or drawn over since)."""
         axes = (self.tracking.axes, self.stiffness.axes, self.force.axes)
         return len(figure.axes) == 4 and all(a in figure.axes for a in axes)
-
-
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
 
 
 def _build(
@@ -99,9 +95,11 @@ def _report_on(
 ) -> _Report:
     """The figure's report artists, built on the first call (or when the table's shape or the
     figure changed)."""
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("impedance_admittance_report")
     if report is None or report.structure != (header, n_rows, widths) or not report.is_on(figure):
-        report = _REPORTS[figure] = _build(figure, header, n_rows, widths)
+        report = figure_state(figure)["impedance_admittance_report"] = _build(
+            figure, header, n_rows, widths
+        )
     return report
 
 
