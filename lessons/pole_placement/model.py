@@ -3,6 +3,7 @@ prediction it is measured against (the narrative is in :mod:`lessons.pole_placem
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -197,7 +198,7 @@ class Metrics:
 # -- design ----------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared and hashed by identity: designs are cached
 class Design:
     """The controller and observer the parameters ask for, on the joint linearised at q0.
 
@@ -237,7 +238,42 @@ def _place(A: FloatArray, B: FloatArray, poles: ComplexArray, domain: Domain) ->
 
 
 def design(model: mujoco.MjModel, params: Params) -> Design:
-    """Linearise at q0 and place the controller's and the observer's poles."""
+    """Linearise at q0 and place the controller's and the observer's poles.
+
+    Cached on the model and the parameters the design reads: a run builds its controller,
+    measures and draws from one design, and a slider that moves no pole (noise, step, torque
+    limit) keeps it. Its arrays are read only, since every caller shares them.
+    """
+    return _design(
+        model,
+        params.q0_rad,
+        params.wn_rad_s,
+        params.zeta,
+        params.real_poles,
+        params.real_pole_ratio,
+        params.observer_speed,
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _design(
+    model: mujoco.MjModel,
+    q0_rad: float,
+    wn_rad_s: float,
+    zeta: float,
+    real_poles: bool,
+    real_pole_ratio: float,
+    observer_speed: float,
+) -> Design:
+    # Only the fields design reads: Params' other fields keep their defaults here.
+    params = Params(
+        wn_rad_s=wn_rad_s,
+        zeta=zeta,
+        real_poles=real_poles,
+        real_pole_ratio=real_pole_ratio,
+        observer_speed=observer_speed,
+        q0_rad=q0_rad,
+    )
     dt_s = 1.0 / SimulationConfig().control_rate_hz
     plant = linearize(model, params.q0_rad)
     poles = controller_poles(params)
@@ -247,7 +283,15 @@ def design(model: mujoco.MjModel, params: Params) -> Design:
     z_poles = discrete_poles(observer_poles, dt_s)
     L = _place(Phi.T, plant.C.T, z_poles, "discrete").T  # observer_gain's dual, Ackermann-safe
     N = reference_gain(plant.A, plant.B, plant.C, K)
+    for shared in (poles, K, N, observer_poles, L):
+        shared.setflags(write=False)
     return Design(plant, poles, K, N, observer_poles, L, dt_s)
+
+
+@functools.cache
+def asset_model() -> mujoco.MjModel:
+    """assets/joint.xml, compiled once per process (read only: designs and runs copy it)."""
+    return load_model(MODEL_FILE)
 
 
 def controller_of(
@@ -292,6 +336,30 @@ def linear_prediction(plan: Design, params: Params, t_s: FloatArray) -> Predicti
     Exactly the controller's law on MuJoCo's own sampled model Φ, Γ, so for a small step the
     only differences from the sim are noise, saturation and sin q.
     """
+    return _linear_prediction(plan, params, _Samples(t_s))
+
+
+class _Samples:
+    """Sample times as a cache key (hashed by value)."""
+
+    def __init__(self, t_s: FloatArray) -> None:
+        self.t_s = t_s
+        self._hash = hash((t_s.shape, t_s.tobytes()))
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Samples) and np.array_equal(self.t_s, other.t_s)
+
+
+@functools.lru_cache(maxsize=4)
+def _linear_prediction(plan: Design, params: Params, samples: _Samples) -> Prediction:
+    """The run's measurement and its report ask for the same prediction: computed once.
+
+    (``plan`` is one of :func:`design`'s cached designs, hashed by identity.)
+    """
+    t_s = samples.t_s
     Phi, Gamma = plan.plant.discrete_matrices(plan.dt_s)
     K, L, C, N = plan.K, plan.L, plan.plant.C, plan.reference_gain
     zero = np.zeros_like(K)
@@ -302,14 +370,18 @@ def linear_prediction(plan: Design, params: Params, t_s: FloatArray) -> Predicti
     r = np.where(t_s >= STEP_TIME_S, params.step_rad, 0.0)
     z = np.array([params.start_offset_rad, 0.0, 0.0, 0.0])
     states = np.empty((len(t_s), 4))
-    for k, r_k in enumerate(r):
+    inputs = G[:, 0] * r[:, np.newaxis]  # row k: G r_k
+    for k in range(len(t_s)):
         states[k] = z
-        z = M @ z + G[:, 0] * r_k
+        z = M @ z + inputs[k]
     u = states @ F[0] + N[0, 0] * r
     q0, tau0 = params.q0_rad, float(plan.plant.tau0[0])
-    return Prediction(
+    prediction = Prediction(
         t_s, q0 + states[:, 0], states[:, 1], q0 + states[:, 2], states[:, 3], tau0 + u
     )
+    for values in prediction[1:]:
+        values.setflags(write=False)  # shared by every caller
+    return prediction
 
 
 def recorded_estimate(trace: Trace) -> EstimateHistory:
@@ -339,7 +411,7 @@ def _rms(values: FloatArray) -> float:
 def measure(params: Params, result: SimulationResult) -> Metrics:
     """The design, the linear prediction and the step as simulated (the design is re-derived
     from assets/joint.xml, exactly as the run built it)."""
-    plan = design(load_model(MODEL_FILE), params)
+    plan = design(asset_model(), params)
     trace = result.trace
     prediction = linear_prediction(plan, params, trace.t_s)
     history = recorded_estimate(trace)

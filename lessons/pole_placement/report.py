@@ -1,103 +1,259 @@
 """The pole-placement lesson's report: the step, the torque and the observer's estimate
-beside the linear prediction."""
+beside the linear prediction, and the pole map.
+
+Rendering is on the slider-to-plot path, so the artists are built once per figure and then only
+updated (line data, limits, texts), and the figure is blitted (:class:`BlittedFigure`): axes,
+ticks, legends and the pole map's grid are the background, rasterised once per view; the
+curves, the pole markers and the notes are drawn over it. The layout is fixed and every view
+is rounded out, so most slider changes keep the background.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import cast
+import weakref
+from collections.abc import Hashable
+from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.figure import Figure
+from matplotlib.figure import Figure, SubFigure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 
 from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
-from lab.plots.pole_map import draw_pole_map
-from lab.plots.render import register_blitter
+from lab.plots.pole_map import PoleMap, rounded_out, rounded_view
+from lab.plots.render import BlittedFigure, register_blitter
 from lab.plots.step_response import settled_note, settling_text
-from lab.sim.assets import load_model
 from lab.sim.trace import Trace
 from lessons.pole_placement.model import (
-    MODEL_FILE,
     FloatArray,
     Metrics,
     Params,
     Prediction,
+    asset_model,
     design,
     linear_prediction,
     recorded_estimate,
 )
 
-# -- report ----------------------------------------------------------------------------------------
-
 SIM_COLOR, PREDICTION_COLOR, ESTIMATE_COLOR = "#ff7f0e", "#1f77b4", "#2ca02c"
+#: The angle [rad] and velocity [rad/s] views are at least this tall (a run that barely moves).
+MIN_SPAN = 0.01
+
+
+@dataclass
+class _Report:
+    """The persistent artists of one report figure."""
+
+    left: SubFigure
+    angle_axes: Axes
+    torque_axes: Axes
+    velocity_axes: Axes
+    pole_map: PoleMap
+    angle: dict[str, Line2D]
+    torque: dict[str, Line2D]
+    limits: tuple[Line2D, Line2D]
+    velocity: dict[str, Line2D]
+    notes: Text
+    blitted: BlittedFigure
+
+    def changing(self) -> list[Artist]:
+        return [
+            *self.angle.values(),
+            self.notes,
+            *self.limits,
+            *self.torque.values(),
+            *self.velocity.values(),
+            *self.pole_map.changing,
+        ]
+
+
+_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Step response with its linear prediction, torque, pole map, and the velocity estimate."""
-    register_blitter(figure, None)  # drawn in full: no blitted background applies
-    figure.clear()
+    """Step response with its linear prediction, torque, pole map, and the velocity estimate.
+
+    A figure drawn by this function before is updated in place (fast); any other is cleared.
+    """
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    plan = design(load_model(MODEL_FILE), params)
-    prediction = linear_prediction(plan, params, trace.t_s)
+    report = _REPORTS.get(figure)
+    if report is None or report.left not in figure.subfigs or report.angle_axes not in figure.axes:
+        report = _REPORTS[figure] = _build(figure)
+    prediction = linear_prediction(design(asset_model(), params), params, trace.t_s)
     history = recorded_estimate(trace)
+    time_view = _time_view(trace.t_s)
+    report.angle_axes.set_xlim(*time_view)
+    report.velocity_axes.set_xlim(*time_view)
+    angle_view = _show_angle(report, trace, prediction, history)
+    torque_view = _show_torque(report, trace, prediction, params.torque_limit_nm)
+    velocity_view = _show_velocity(report, trace, history)
+    report.notes.set_text("\n".join(_notes(run)))
+    report.pole_map.update(
+        {
+            "open loop": [complex(*p) for p in metrics.open_loop_poles],
+            "closed loop": [complex(*p) for p in metrics.closed_loop_poles],
+            "observer": [complex(*p) for p in metrics.observer_poles],
+        }
+    )
+    title = f"poles at q0 = {params.q0_rad:g} rad"
+    report.pole_map.axes.set_title(title)
+    view: Hashable = (
+        time_view,
+        angle_view,
+        torque_view,
+        velocity_view,
+        report.pole_map.view,
+        title,
+    )
+    report.blitted.view = view
+
+
+def _build(figure: Figure) -> _Report:
+    figure.clear()
+    figure.set_layout_engine(None)  # a fixed layout: constrained layout re-measures every text
     left, right = figure.subfigures(1, 2, squeeze=False, width_ratios=(1.35, 1.0))[0]
-    angle_axes, torque_axes = left.subplots(2, 1, sharex=True)
-    _draw_angle(angle_axes, trace, prediction, history)
-    _draw_torque(torque_axes, trace, prediction, params.torque_limit_nm)
-    angle_axes.text(
+    grid = left.add_gridspec(2, 1, left=0.17, right=0.98, top=0.93, bottom=0.095, hspace=0.19)
+    angle_axes = left.add_subplot(grid[0])
+    torque_axes = left.add_subplot(grid[1], sharex=angle_axes)
+    angle_axes.tick_params(labelbottom=False)
+    poles_axes = right.add_axes((0.15, 0.555, 0.47, 0.385))
+    velocity_axes = right.add_axes((0.2, 0.095, 0.77, 0.295))
+    angle, notes = _build_angle(angle_axes)
+    torque, limits = _build_torque(torque_axes)
+    velocity = _build_velocity(velocity_axes)
+    pole_map = PoleMap(poles_axes)
+    poles_axes.set_xlabel("Re s [rad/s]")
+    poles_axes.set_ylabel("Im s [rad/s]")
+    # Outside the data area: the grid labels and poles stay readable.
+    pole_map.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
+    blitted = BlittedFigure(figure, [])
+    report = _Report(
+        left,
+        angle_axes,
+        torque_axes,
+        velocity_axes,
+        pole_map,
+        angle,
+        torque,
+        limits,
+        velocity,
+        notes,
+        blitted,
+    )
+    blitted.changing = report.changing()
+    blitted.set_animated(True)
+    register_blitter(figure, blitted)
+    return report
+
+
+def _above_legend(axes: Axes, ncol: int) -> None:
+    """A legend above the axes: outside the data area, it stays in the background."""
+    axes.legend(fontsize=7, ncol=ncol, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
+
+
+def _build_angle(axes: Axes) -> tuple[dict[str, Line2D], Text]:
+    empty: tuple[list[float], list[float]] = ([], [])
+    lines = {
+        "reference": axes.plot(*empty, color="0.45", ls="--", lw=1.0, label="reference")[0],
+        "sim": axes.plot(*empty, color=SIM_COLOR, lw=1.8, label="sim q")[0],
+        "linear": axes.plot(*empty, color=PREDICTION_COLOR, ls="--", lw=1.2, label="linear")[0],
+        "estimate": axes.plot(*empty, color=ESTIMATE_COLOR, ls=":", lw=1.2, label="q̂")[0],
+    }
+    axes.set_ylabel("angle [rad]")
+    axes.grid(True, alpha=0.3)
+    _above_legend(axes, ncol=4)
+    notes = axes.text(
         0.99,
         0.04,
-        "\n".join(_notes(run)),
-        transform=angle_axes.transAxes,
+        "",
+        transform=axes.transAxes,
         ha="right",
         va="bottom",
         fontsize=6,
         family="monospace",
         bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.85, "edgecolor": "0.8"},
     )
-    poles_figure, estimate_figure = right.subfigures(2, 1, squeeze=False, height_ratios=(1.2, 1.0))[
-        :, 0
-    ]
-    draw_pole_map(
-        cast(Figure, poles_figure),  # a SubFigure draws like a Figure
-        [complex(*p) for p in metrics.open_loop_poles],
-        [complex(*p) for p in metrics.closed_loop_poles],
-        [complex(*p) for p in metrics.observer_poles],
-        title=f"poles at q0 = {params.q0_rad:g} rad",
+    return lines, notes
+
+
+def _build_torque(axes: Axes) -> tuple[dict[str, Line2D], tuple[Line2D, Line2D]]:
+    empty: tuple[list[float], list[float]] = ([], [])
+    lines = {
+        "sim": axes.plot(*empty, color="black", lw=1.0, label="sim τ")[0],
+        "linear": axes.plot(*empty, color=PREDICTION_COLOR, ls="--", lw=1.2, label="linear")[0],
+    }
+    limits = (
+        axes.axhline(0.0, color="0.5", ls=":", lw=1.0),
+        axes.axhline(0.0, color="0.5", ls=":", lw=1.0),
     )
-    _draw_velocity(estimate_figure.subplots(), trace, history)
-
-
-def _draw_angle(axes: Axes, trace: Trace, prediction: Prediction, history: EstimateHistory) -> None:
-    axes.plot(trace.t_s, trace.q_ref[:, 0], color="0.45", ls="--", lw=1.0, label="reference")
-    axes.plot(trace.t_s, trace.q[:, 0], color=SIM_COLOR, lw=1.8, label="sim q")
-    axes.plot(prediction.t_s, prediction.q, color=PREDICTION_COLOR, ls="--", lw=1.2, label="linear")
-    axes.plot(history.t_s, history.x_hat[:, 0], color=ESTIMATE_COLOR, ls=":", lw=1.2, label="q̂")
-    shown = np.concatenate([trace.q[:, 0], trace.q_ref[:, 0], prediction.q, history.x_hat[:, 0]])
-    if shown.size:  # explicit limits: autoscaled ticks can outgrow the constrained layout's margin
-        low, high = float(np.min(shown)), float(np.max(shown))
-        pad = 0.08 * (high - low) + 1e-3
-        axes.set_ylim(low - pad, high + pad)
-    axes.set_ylabel("angle [rad]")
-    axes.grid(True, alpha=0.3)
-    axes.legend(fontsize=7, ncol=4, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
-
-
-def _draw_torque(axes: Axes, trace: Trace, prediction: Prediction, torque_limit_nm: float) -> None:
-    axes.plot(trace.t_s, trace.tau[:, 0], color="black", lw=1.0, label="sim τ")
-    axes.plot(
-        prediction.t_s, prediction.tau, color=PREDICTION_COLOR, ls="--", lw=1.2, label="linear"
-    )
-    low, high = _torque_view(trace.tau[:, 0], prediction.tau, torque_limit_nm)
-    for limit in (torque_limit_nm, -torque_limit_nm):
-        if low <= limit <= high:
-            axes.axhline(limit, color="0.5", ls=":", lw=1.0)
-    axes.set_ylim(low, high)
     axes.set_ylabel("torque [N·m]")
     axes.set_xlabel("time [s]")
     axes.grid(True, alpha=0.3)
-    axes.legend(fontsize=7, ncol=2, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
+    _above_legend(axes, ncol=2)
+    return lines, limits
+
+
+def _build_velocity(axes: Axes) -> dict[str, Line2D]:
+    empty: tuple[list[float], list[float]] = ([], [])
+    lines = {
+        "sim": axes.plot(*empty, color=SIM_COLOR, lw=1.4, label="true q̇")[0],
+        "estimate": axes.plot(*empty, color=ESTIMATE_COLOR, lw=0.9, label="estimate q̂̇")[0],
+    }
+    axes.set_xlabel("time [s]")
+    axes.set_ylabel("velocity [rad/s]")
+    axes.grid(True, alpha=0.3)
+    _above_legend(axes, ncol=2)
+    return lines
+
+
+def _show_angle(
+    report: _Report, trace: Trace, prediction: Prediction, history: EstimateHistory
+) -> tuple[float, float]:
+    lines = report.angle
+    lines["reference"].set_data(trace.t_s, trace.q_ref[:, 0])
+    lines["sim"].set_data(trace.t_s, trace.q[:, 0])
+    lines["linear"].set_data(prediction.t_s, prediction.q)
+    lines["estimate"].set_data(history.t_s, history.x_hat[:, 0])
+    shown = np.concatenate([trace.q[:, 0], trace.q_ref[:, 0], prediction.q, history.x_hat[:, 0]])
+    view = rounded_view(shown, pad_fraction=0.04, min_span=MIN_SPAN)
+    report.angle_axes.set_ylim(*view)
+    return view
+
+
+def _show_torque(
+    report: _Report, trace: Trace, prediction: Prediction, torque_limit_nm: float
+) -> tuple[float, float]:
+    report.torque["sim"].set_data(trace.t_s, trace.tau[:, 0])
+    report.torque["linear"].set_data(prediction.t_s, prediction.tau)
+    low, high = _torque_view(trace.tau[:, 0], prediction.tau, torque_limit_nm)
+    low, high = rounded_out(low, high)
+    for limit, line in zip((torque_limit_nm, -torque_limit_nm), report.limits, strict=True):
+        line.set_ydata([limit, limit])
+        line.set_visible(low <= limit <= high)
+    report.torque_axes.set_ylim(low, high)
+    return low, high
+
+
+def _show_velocity(report: _Report, trace: Trace, history: EstimateHistory) -> tuple[float, float]:
+    report.velocity["sim"].set_data(trace.t_s, trace.qd[:, 0])
+    report.velocity["estimate"].set_data(history.t_s, history.x_hat[:, 1])
+    velocities = np.concatenate([trace.qd[:, 0], history.x_hat[:, 1]])
+    view = rounded_view(velocities, pad_fraction=0.04, min_span=MIN_SPAN)
+    report.velocity_axes.set_ylim(*view)
+    return view
+
+
+def _time_view(t_s: FloatArray) -> tuple[float, float]:
+    """The run's time span with matplotlib's usual 5 % margins."""
+    if t_s.size == 0:
+        return -0.05, 1.05
+    start, end = float(t_s[0]), max(float(t_s[-1]), float(t_s[0]) + 1e-3)
+    margin = 0.05 * (end - start)
+    return start - margin, end + margin
 
 
 def _torque_view(
@@ -116,15 +272,6 @@ def _torque_view(
         if near[0] <= limit <= near[1]:
             low, high = min(low, limit), max(high, limit)
     return low - pad, high + pad
-
-
-def _draw_velocity(axes: Axes, trace: Trace, history: EstimateHistory) -> None:
-    axes.plot(trace.t_s, trace.qd[:, 0], color=SIM_COLOR, lw=1.4, label="true q̇")
-    axes.plot(history.t_s, history.x_hat[:, 1], color=ESTIMATE_COLOR, lw=0.9, label="estimate q̂̇")
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel("velocity [rad/s]")
-    axes.grid(True, alpha=0.3)
-    axes.legend(fontsize=7, ncol=2, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
 
 
 def _notes(run: LessonRun[Params, Metrics]) -> list[str]:
