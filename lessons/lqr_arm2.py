@@ -5,17 +5,24 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import weakref
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
-from matplotlib.axes import Axes
+from matplotlib.artist import Artist
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 
 from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider
+from lab.plots.pole_map import rounded_view
+from lab.plots.render import BlittedFigure
 from lab.plots.step_response import settled_note, settling_text
 from lab.pushes import JointPush
 from lab.results import flattened
@@ -29,21 +36,25 @@ from lessons.lqr.shared import (
     ARM_MODEL_FILE,
     CURRENT_COLOR,
     LOST_CONTROL,
+    MIN_ANGLE_SPAN_DEG,
     STEP_TIME_S,
     Design,
     DesignReport,
     FloatArray,
+    ReportPanels,
     apply_design,
     asset_model,
-    challenges_line,
+    blitted,
+    build_panels,
     design_lqr,
     design_report,
-    draw_poles,
-    draw_torque,
     gain_title,
     live_pushes,
     panel_title,
-    report_layout,
+    show_poles,
+    show_torque,
+    step_title,
+    time_view,
     toggle_reference,
 )
 
@@ -327,66 +338,137 @@ ARM_CHALLENGES = (
 )
 
 
-def _draw_push(axes: Axes, trace: Trace, push: PushResponse) -> None:
-    """Deviation from the pre-push position around the push [mrad], with the recovery band."""
+@dataclass
+class _Report:
+    """The persistent artists of one report figure (the shared panels and this lesson's)."""
+
+    panels: ReportPanels
+    references: list[Line2D]
+    angles: list[Line2D]
+    angle_legend: Legend
+    angle_title: Text
+    deviations: list[Line2D]
+    deviation_legend: Legend
+    recovered: Line2D
+    push_title: Text
+    blitted: BlittedFigure
+
+    def changing(self) -> list[Artist]:
+        return [
+            *(line for pair in zip(self.references, self.angles, strict=True) for line in pair),
+            self.angle_legend,
+            self.angle_title,
+            *self.panels.changing(),
+            *self.deviations,
+            self.deviation_legend,
+            self.recovered,
+            self.push_title,
+        ]
+
+
+_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
+
+
+def _build_report(figure: Figure) -> _Report:
+    panels = build_panels(figure, JOINT_NAMES)
+    angle_axes, push_axes = panels.angle_axes, panels.other_axes
+    references, angles = [], []
+    for j, name in enumerate(JOINT_NAMES):
+        references += angle_axes.plot(
+            [], [], color=ANGLE_COLORS[j], linestyle="--", linewidth=1.0, alpha=0.7
+        )
+        angles += angle_axes.plot([], [], color=ANGLE_COLORS[j], linewidth=1.5, label=name)
+    angle_axes.set_ylabel("q − q0 [deg]", fontsize=8)
+    angle_legend = angle_axes.legend(loc="lower right", fontsize=7, frameon=False, ncol=2)
+    band = RECOVERY_BAND_RAD * 1e3
+    push_axes.axhspan(-band, band, color="#2ca02c", alpha=0.15, linewidth=0)
+    deviations = [
+        push_axes.plot([], [], color=ANGLE_COLORS[j], linewidth=1.3, label=name)[0]
+        for j, name in enumerate(JOINT_NAMES)
+    ]
+    deviation_legend = push_axes.legend(loc="upper right", fontsize=7, frameon=False)
+    recovered = push_axes.axvline(0.0, color="#2ca02c", linewidth=1.0)
+    push_axes.axvline(PUSH_TIME_S, color=CURRENT_COLOR, linewidth=1.0, alpha=0.6)
+    push_axes.set_ylabel("q − q before [mrad]", fontsize=8)
+    push_axes.set_xlabel("time [s]", fontsize=8)
+    report = _Report(
+        panels,
+        references,
+        angles,
+        angle_legend,
+        panel_title(angle_axes, ""),
+        deviations,
+        deviation_legend,
+        recovered,
+        panel_title(push_axes, ""),
+        blitted(figure, []),
+    )
+    report.blitted.changing = report.changing()
+    report.blitted.set_animated(True)
+    return report
+
+
+def _show_push(report: _Report, trace: Trace, push: PushResponse) -> Hashable:
+    """Deviation from the pre-push position around the push [mrad], with the recovery band.
+    Returns the view."""
     before = (trace.t_s >= PUSH_TIME_S - BEFORE_PUSH_WINDOW_S) & (trace.t_s < PUSH_TIME_S)
     shown = trace.t_s >= PUSH_TIME_S - BEFORE_PUSH_WINDOW_S
     band = RECOVERY_BAND_RAD * 1e3
-    axes.axhspan(-band, band, color="#2ca02c", alpha=0.15, linewidth=0)
-    if before.any() and shown.any():
+    measured = bool(before.any() and shown.any())
+    deviation = np.zeros((0, len(JOINT_NAMES)))
+    if measured:
         deviation = 1e3 * (trace.q[shown] - trace.q[before].mean(axis=0))
-        for j, name in enumerate(JOINT_NAMES):
-            axes.plot(
-                trace.t_s[shown], deviation[:, j], color=ANGLE_COLORS[j], linewidth=1.3, label=name
-            )
-        axes.legend(loc="upper right", fontsize=7, frameon=False)
+    for j, line in enumerate(report.deviations):
+        line.set_data(trace.t_s[shown], deviation[:, j])
+    report.deviation_legend.set_visible(measured)
+    report.recovered.set_visible(math.isfinite(push.recovery_time_s))
     if math.isfinite(push.recovery_time_s):
-        axes.axvline(PUSH_TIME_S + push.recovery_time_s, color="#2ca02c", linewidth=1.0)
-    axes.axvline(PUSH_TIME_S, color=CURRENT_COLOR, linewidth=1.0, alpha=0.6)
+        report.recovered.set_xdata([PUSH_TIME_S + push.recovery_time_s] * 2)
     peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
-    panel_title(
-        axes,
-        f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s",
+    report.push_title.set_text(
+        f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s"
     )
-    axes.set_ylabel("q − q before [mrad]", fontsize=8)
-    axes.set_xlabel("time [s]", fontsize=8)
+    axes = report.panels.other_axes
+    times = time_view(trace.t_s[shown]) if measured else time_view(trace.t_s)
+    deviations = rounded_view(np.append(deviation.ravel(), [-band, band]), pad_fraction=0.05)
+    axes.set_xlim(*times)
+    axes.set_ylim(*deviations)
+    return times, deviations
 
 
 def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> None:
-    """Both joints' angles and torques, the pole map, and the push response close up."""
+    """Both joints' angles and torques, the pole map, and the push response close up.
+
+    A figure drawn by this function before is updated in place (fast); any other is cleared.
+    """
     params, metrics, trace = run.params, run.metrics, run.result.trace
+    report = _REPORTS.get(figure)
+    if report is None or not report.panels.is_on(figure):
+        report = _REPORTS[figure] = _build_report(figure)
+    panels = report.panels
     design = arm_design(asset_model(ARM_MODEL_FILE), params)
-    angle_axes, torque_axes, poles_figure, push_axes = report_layout(figure)
     base = np.array([params.shoulder_q0_rad, params.elbow_q0_rad])
-    for j, name in enumerate(JOINT_NAMES):
-        angle_axes.plot(
-            trace.t_s,
-            np.degrees(trace.q_ref[:, j] - base[j]),
-            color=ANGLE_COLORS[j],
-            linestyle="--",
-            linewidth=1.0,
-            alpha=0.7,
-        )
-        angle_axes.plot(
-            trace.t_s,
-            np.degrees(trace.q[:, j] - base[j]),
-            color=ANGLE_COLORS[j],
-            linewidth=1.5,
-            label=name,
-        )
-    angle_axes.set_ylabel("q − q0 [deg]", fontsize=8)
-    angle_axes.legend(loc="lower right", fontsize=7, frameon=False, ncol=2)
-    panel_title(
-        angle_axes,
-        (
-            f"shoulder step: settling {settling_text(metrics.step, '.3f')}, overshoot "
-            f"{metrics.step.overshoot_pct:.1f} %{settled_note(metrics.step)} · {challenges_line(run)}"
-        ),
+    shown = []
+    for j in range(len(JOINT_NAMES)):
+        reference_deg = np.degrees(trace.q_ref[:, j] - base[j])
+        angle_deg = np.degrees(trace.q[:, j] - base[j])
+        report.references[j].set_data(trace.t_s, reference_deg)
+        report.angles[j].set_data(trace.t_s, angle_deg)
+        shown += [reference_deg, angle_deg]
+    times = time_view(trace.t_s)
+    panels.angle_axes.set_xlim(*times)
+    angles = rounded_view(np.concatenate(shown), pad_fraction=0.05, min_span=MIN_ANGLE_SPAN_DEG)
+    panels.angle_axes.set_ylim(*angles)
+    step = (
+        f"shoulder step: settling {settling_text(metrics.step, '.3f')}, overshoot "
+        f"{metrics.step.overshoot_pct:.1f} %{settled_note(metrics.step)}"
     )
-    draw_torque(torque_axes, trace, params.torque_limit_nm, JOINT_NAMES)
-    draw_poles(poles_figure, design)
-    _draw_push(push_axes, trace, metrics.push)
-    figure.suptitle(gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    report.angle_title.set_text(step_title(step, run))
+    torques = show_torque(panels, trace, params.torque_limit_nm)
+    poles = show_poles(panels, design)
+    push = _show_push(report, trace, metrics.push)
+    panels.gain_title.set_text(gain_title(metrics.design.K, params))
+    report.blitted.view = (times, angles, torques, poles, push)
 
 
 LESSON: Lesson[ArmParams, ArmMetrics] = Lesson(

@@ -94,21 +94,27 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+import weakref
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 import scipy.linalg
-from matplotlib.axes import Axes
+from matplotlib.artist import Artist
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+from matplotlib.text import Annotation, Text
 from numpy.typing import NDArray
 
 from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.linearization import LinearModel
 from lab.parameters import slider
+from lab.plots.pole_map import rounded_view
+from lab.plots.render import BlittedFigure
 from lab.plots.step_response import settled_note, settling_text
 from lab.results import flattened
 from lab.sim.reference import StepReference
@@ -118,24 +124,28 @@ from lessons.lqr.shared import (
     ANGLE_COLORS,
     CURRENT_COLOR,
     LOST_CONTROL,
+    MIN_ANGLE_SPAN_DEG,
     MODEL_FILE,
     STEP_TIME_S,
     TRADE_OFF_DECADES,
     Design,
     DesignReport,
     FloatArray,
+    ReportPanels,
     apply_design,
     asset_model,
-    challenges_line,
+    blitted,
+    build_panels,
     design_lqr,
     design_report,
-    draw_poles,
-    draw_torque,
     gain_title,
     integral,
     live_pushes,
     panel_title,
-    report_layout,
+    show_poles,
+    show_torque,
+    step_title,
+    time_view,
     toggle_reference,
 )
 
@@ -429,87 +439,153 @@ CHALLENGES = (
 )
 
 
-def _draw_trade_off(axes: Axes, curve: TradeOffCurve, metrics: Metrics) -> None:
-    """The linear curve, the current design on it (ring), this run on the simulation (star)."""
-    effort, tracking = curve.effort_nm2_s, curve.tracking_cost_rad2_s
-    axes.plot(
-        effort,
-        tracking,
+@dataclass
+class _Report:
+    """The persistent artists of one report figure (the shared panels and this lesson's)."""
+
+    panels: ReportPanels
+    reference: Line2D
+    angle: Line2D
+    angle_legend: Legend
+    angle_title: Text
+    curve: Line2D
+    ring: Line2D
+    star: Line2D
+    decade_label: Annotation
+    trade_legend: Legend
+    blitted: BlittedFigure
+
+    def changing(self) -> list[Artist]:
+        return [
+            self.reference,
+            self.angle,
+            self.angle_legend,
+            self.angle_title,
+            *self.panels.changing(),
+            self.curve,
+            self.ring,
+            self.star,
+            self.decade_label,
+            self.trade_legend,
+        ]
+
+
+_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
+
+
+def _build_report(figure: Figure) -> _Report:
+    panels = build_panels(figure, ("motor torque",), locus=True)
+    angle_axes, trade_axes = panels.angle_axes, panels.other_axes
+    reference = angle_axes.plot(
+        [], [], color="0.45", linestyle="--", linewidth=1.2, label="reference"
+    )[0]
+    angle = angle_axes.plot([], [], color=ANGLE_COLORS[0], linewidth=1.6, label="joint angle")[0]
+    angle_axes.set_ylabel("angle [deg]", fontsize=8)
+    angle_legend = angle_axes.legend(loc="lower right", fontsize=7, frameon=False)
+    angle_title = panel_title(angle_axes, "")
+    curve = trade_axes.plot(
+        [],
+        [],
         marker="o",
         markersize=3,
         color="#1f77b4",
         linewidth=1.2,
         label="linear loop, Q/R × 10^k",
-    )
-    here = int(np.argmin(np.abs(curve.log10_scales)))
-    axes.plot(
-        effort[here],
-        tracking[here],
+    )[0]
+    ring = trade_axes.plot(
+        [],
+        [],
         marker="o",
         markersize=9,
         markerfacecolor="none",
         color="#1f77b4",
         linestyle="none",
-    )
-    axes.plot(
-        metrics.effort_nm2_s,
-        metrics.tracking_cost_rad2_s,
+    )[0]
+    star = trade_axes.plot(
+        [],
+        [],
         marker="*",
         markersize=11,
         color=CURRENT_COLOR,
         linestyle="none",
         label="this run, simulated",
+    )[0]
+    decade_label = trade_axes.annotate(
+        "", (0.0, 0.0), fontsize=7, color="0.35", xytext=(4, 2), textcoords="offset points"
     )
-    axes.annotate(
-        f"× 10^{curve.log10_scales[0]:g}",
-        (effort[0], tracking[0]),
-        fontsize=7,
-        color="0.35",
-        xytext=(4, 2),
-        textcoords="offset points",
+    trade_axes.set_xlabel("effort ∫(τ − τ∞)² dt [N²·m²·s]", fontsize=8)
+    trade_axes.set_ylabel("∫e² dt [rad²·s]", fontsize=8)
+    panel_title(trade_axes, "trade-off: tracking against effort")
+    trade_legend = trade_axes.legend(loc="upper right", fontsize=7, frameon=False)
+    report = _Report(
+        panels,
+        reference,
+        angle,
+        angle_legend,
+        angle_title,
+        curve,
+        ring,
+        star,
+        decade_label,
+        trade_legend,
+        blitted(figure, []),
     )
-    axes.set_xlabel("effort ∫(τ − τ∞)² dt [N²·m²·s]", fontsize=8)
-    axes.set_ylabel("∫e² dt [rad²·s]", fontsize=8)
-    panel_title(axes, "trade-off: tracking against effort")
-    axes.legend(loc="upper right", fontsize=7, frameon=False)
+    report.blitted.changing = report.changing()
+    report.blitted.set_animated(True)
+    return report
+
+
+def _show_trade_off(report: _Report, curve: TradeOffCurve, metrics: Metrics) -> Hashable:
+    """The linear curve, the current design on it (ring), this run on the simulation (star)."""
+    effort, tracking = curve.effort_nm2_s, curve.tracking_cost_rad2_s
+    report.curve.set_data(effort, tracking)
+    here = int(np.argmin(np.abs(curve.log10_scales)))
+    report.ring.set_data([effort[here]], [tracking[here]])
+    report.star.set_data([metrics.effort_nm2_s], [metrics.tracking_cost_rad2_s])
+    report.decade_label.set_text(f"× 10^{curve.log10_scales[0]:g}")
+    report.decade_label.xy = (effort[0], tracking[0])
+    x_view = rounded_view(np.append(effort, metrics.effort_nm2_s), pad_fraction=0.05)
+    y_view = rounded_view(np.append(tracking, metrics.tracking_cost_rad2_s), pad_fraction=0.05)
+    report.panels.other_axes.set_xlim(*x_view)
+    report.panels.other_axes.set_ylim(*y_view)
+    return x_view, y_view
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Step response, torque, the pole map with the Q/R locus, and the trade-off curve."""
+    """Step response, torque, the pole map with the Q/R locus, and the trade-off curve.
+
+    A figure drawn by this function before is updated in place (fast); any other is cleared.
+    """
     params, metrics, trace = run.params, run.metrics, run.result.trace
+    report = _REPORTS.get(figure)
+    if report is None or not report.panels.is_on(figure):
+        report = _REPORTS[figure] = _build_report(figure)
+    panels = report.panels
     design = joint_design(asset_model(MODEL_FILE), params)
     curve = trade_off_curve(params)
-    angle_axes, torque_axes, poles_figure, trade_axes = report_layout(figure)
-    angle_axes.plot(
-        trace.t_s,
-        np.degrees(trace.q_ref[:, 0]),
-        color="0.45",
-        linestyle="--",
-        linewidth=1.2,
-        label="reference",
+    reference_deg, angle_deg = np.degrees(trace.q_ref[:, 0]), np.degrees(trace.q[:, 0])
+    report.reference.set_data(trace.t_s, reference_deg)
+    report.angle.set_data(trace.t_s, angle_deg)
+    times = time_view(trace.t_s)
+    panels.angle_axes.set_xlim(*times)
+    angles = rounded_view(
+        np.concatenate([reference_deg, angle_deg]), pad_fraction=0.05, min_span=MIN_ANGLE_SPAN_DEG
     )
-    angle_axes.plot(
-        trace.t_s,
-        np.degrees(trace.q[:, 0]),
-        color=ANGLE_COLORS[0],
-        linewidth=1.6,
-        label="joint angle",
+    panels.angle_axes.set_ylim(*angles)
+    step = (
+        f"settling {settling_text(metrics.step, '.3f')}, overshoot "
+        f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad"
+        f"{settled_note(metrics.step)}"
     )
-    angle_axes.set_ylabel("angle [deg]", fontsize=8)
-    angle_axes.legend(loc="lower right", fontsize=7, frameon=False)
-    panel_title(
-        angle_axes,
-        (
-            f"settling {settling_text(metrics.step, '.3f')}, overshoot "
-            f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad"
-            f"{settled_note(metrics.step)} · "
-            f"{challenges_line(run)}"
-        ),
-    )
-    draw_torque(torque_axes, trace, params.torque_limit_nm, ("motor torque",))
-    draw_poles(poles_figure, design, curve.closed_loop_poles.ravel())
-    _draw_trade_off(trade_axes, curve, metrics)
-    figure.suptitle(gain_title(metrics.design.K, params), fontsize=8, x=0.01, y=0.995, ha="left")
+    report.angle_title.set_text(step_title(step, run))
+    torques = show_torque(panels, trace, params.torque_limit_nm)
+    poles = show_poles(panels, design)
+    locus = curve.closed_loop_poles.ravel()
+    assert panels.locus is not None
+    panels.locus.set_data(locus.real, locus.imag)
+    trade_off = _show_trade_off(report, curve, metrics)
+    panels.gain_title.set_text(gain_title(metrics.design.K, params))
+    report.blitted.view = (times, angles, torques, poles, trade_off)
 
 
 LESSON: Lesson[Params, Metrics] = Lesson(

@@ -5,21 +5,26 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
 import mujoco
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike, NDArray
 
 from lab.controllers.state_feedback import StateFeedback
 from lab.lesson import LessonRun
 from lab.linearization import LinearModel, linearize
-from lab.plots.pole_map import draw_pole_map
+from lab.plots.pole_map import PoleMap, rounded_out
+from lab.plots.render import BlittedFigure, register_blitter
 from lab.sim.assets import load_model
 from lab.sim.disturbances import Push
 from lab.sim.divergence import DivergenceLimits
@@ -166,13 +171,20 @@ def live_pushes(simulation: Simulation, scheduled_time_s: float | None) -> tuple
 
 
 # -- drawing ----------------------------------------------------------------------------------------
-# Text dominates matplotlib's draw time, so the reports keep it short: one title line per panel,
-# few ticks, small legends, and a fixed layout (constrained layout re-measures every text).
+# Both reports are on the slider-to-plot path: their artists are built once per figure and then
+# only updated, and the figure is blitted (lab.plots.render.BlittedFigure). Axes, ticks, static
+# titles and the pole map's grid are the background, drawn once per view; curves, pole markers,
+# titles with numbers and the legends inside the data areas (drawn over the curves, as in a full
+# draw) change. Text dominates matplotlib's draw time, so the reports keep it short: one title
+# line per panel, few ticks, small legends, and a fixed layout (constrained layout re-measures
+# every text).
 
 ANGLE_COLORS = ("#ff7f0e", "#9467bd")
 TORQUE_COLORS = ("black", "#8c564b")
 CURRENT_COLOR = "#d62728"
 POLE_MAP_ZETAS = (0.5, 0.7)
+#: The angle views are at least this tall [deg] (a run that barely moves).
+MIN_ANGLE_SPAN_DEG = 1.0
 
 
 def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
@@ -193,7 +205,7 @@ def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
     angle_axes = figure.add_subplot(grid[0, 0])
     torque_axes = figure.add_subplot(grid[1, 0], sharex=angle_axes)
     angle_axes.tick_params(labelbottom=False)
-    # draw_pole_map draws onto a whole figure; a SubFigure has the same drawing interface.
+    # A SubFigure has the same drawing interface as a Figure.
     poles = cast(Figure, figure.add_subfigure(grid[0, 1]))
     other_axes = figure.add_subplot(grid[1, 1])
     for axes in (angle_axes, torque_axes, other_axes):
@@ -202,24 +214,58 @@ def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
     return angle_axes, torque_axes, poles, other_axes
 
 
-def panel_title(axes: Axes, text: str) -> None:
-    axes.set_title(text, fontsize=8, loc="left")
+def panel_title(axes: Axes, text: str) -> Text:
+    return axes.set_title(text, fontsize=8, loc="left")
 
 
-def draw_poles(figure: Figure, design: Design, locus: NDArray[np.complex128] | None = None) -> None:
-    """Open- and closed-loop poles; the locus of the closed-loop poles as Q/R is scaled."""
-    open_loop = np.linalg.eigvals(design.plant.A)
-    closed_loop = design.lqr.closed_loop_poles
-    farthest = float(np.abs(np.concatenate([open_loop, closed_loop])).max())
-    # Two ωn circles: in a quarter of the figure more labels would run into each other.
-    wns = [w for w in MaxNLocator(2).tick_values(0.0, farthest) if 0 < w < 1.25 * farthest]
-    axes = draw_pole_map(
-        figure, open_loop, closed_loop, zetas=POLE_MAP_ZETAS, wns_rad_s=wns, title=""
-    )
-    if locus is not None:
-        axes.plot(
-            locus.real,
-            locus.imag,
+@dataclass
+class ReportPanels:
+    """The artists both LQR reports share, built once per figure by :func:`build_panels`.
+
+    Attributes:
+        angle_axes, torque_axes, other_axes: The step, the torque, and the lesson's own panel.
+        pole_map: The open- and closed-loop poles (top right).
+        gain_title: The figure's title line (K and the weights).
+        torques: One line per motor.
+        limits: The dotted ±torque limit.
+        torque_legend: The motors' legend (inside the data area), if more than one motor.
+        locus: The closed-loop poles as Q/R is scaled, if the lesson shows them.
+    """
+
+    angle_axes: Axes
+    torque_axes: Axes
+    other_axes: Axes
+    pole_map: PoleMap
+    gain_title: Text
+    torques: list[Line2D]
+    limits: tuple[Line2D, Line2D]
+    torque_legend: Legend | None
+    locus: Line2D | None
+
+    def is_on(self, figure: Figure) -> bool:
+        """Still drawn on ``figure`` (not cleared since)."""
+        return self.angle_axes in figure.axes and self.pole_map.axes in figure.axes
+
+    def changing(self) -> list[Artist]:
+        """The shared artists a new run changes (a lesson adds its own)."""
+        legend = [self.torque_legend] if self.torque_legend is not None else []
+        locus = [self.locus] if self.locus is not None else []
+        poles = [*locus, *self.pole_map.changing]
+        return [self.gain_title, *self.torques, *self.limits, *legend, *poles]
+
+
+def build_panels(figure: Figure, torque_names: Sequence[str], locus: bool = False) -> ReportPanels:
+    """Clear ``figure`` and lay out both reports' panels; ``locus``: a line for the closed-loop
+    poles as Q/R is scaled."""
+    angle_axes, torque_axes, poles_figure, other_axes = report_layout(figure)
+    poles_axes = poles_figure.add_subplot()
+    poles_figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
+    pole_map = PoleMap(poles_axes, ("open loop", "closed loop"), zetas=POLE_MAP_ZETAS)
+    locus_line = None
+    if locus:
+        (locus_line,) = poles_axes.plot(
+            [],
+            [],
             linestyle="none",
             marker=".",
             markersize=3,
@@ -227,32 +273,90 @@ def draw_poles(figure: Figure, design: Design, locus: NDArray[np.complex128] | N
             label="Q/R × 10^k",
             zorder=2,
         )
-    panel_title(axes, "poles [rad/s]")
-    axes.set_xlabel("")
-    axes.set_ylabel("")
-    axes.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
-    figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
+    panel_title(poles_axes, "poles [rad/s]")
+    pole_map.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
+    torques = [
+        torque_axes.plot([], [], color=TORQUE_COLORS[j], linewidth=1.2, label=name)[0]
+        for j, name in enumerate(torque_names)
+    ]
+    limits = (
+        torque_axes.axhline(0.0, color="0.5", linestyle=":", linewidth=1.0),
+        torque_axes.axhline(0.0, color="0.5", linestyle=":", linewidth=1.0),
+    )
+    torque_axes.set_ylabel("torque [N·m]", fontsize=8)
+    torque_axes.set_xlabel("time [s]", fontsize=8)
+    torque_legend = None
+    if len(torque_names) > 1:
+        torque_legend = torque_axes.legend(
+            loc="center right", fontsize=7, frameon=False, ncol=len(torque_names)
+        )
+    title = figure.suptitle("", fontsize=8, x=0.01, y=0.995, ha="left")
+    return ReportPanels(
+        angle_axes,
+        torque_axes,
+        other_axes,
+        pole_map,
+        title,
+        torques,
+        limits,
+        torque_legend,
+        locus_line,
+    )
 
 
-def draw_torque(axes: Axes, trace: Trace, limit_nm: float, names: Sequence[str]) -> None:
-    """The motor torques; a limit near them is drawn dotted."""
-    for j, name in enumerate(names):
-        axes.plot(trace.t_s, trace.tau[:, j], color=TORQUE_COLORS[j], linewidth=1.2, label=name)
+def time_view(t_s: FloatArray) -> tuple[float, float]:
+    """The samples' time span with matplotlib's usual 5 % margins [s]."""
+    if t_s.size == 0:
+        return -0.05, 1.05
+    start, end = float(t_s[0]), max(float(t_s[-1]), float(t_s[0]) + 1e-3)
+    margin = 0.05 * (end - start)
+    return start - margin, end + margin
+
+
+def show_poles(panels: ReportPanels, design: Design) -> Hashable:
+    """Open- and closed-loop poles (the locus, if any, is the lesson's); returns the view."""
+    open_loop = np.linalg.eigvals(design.plant.A)
+    closed_loop = design.lqr.closed_loop_poles
+    farthest = float(np.abs(np.concatenate([open_loop, closed_loop])).max())
+    # Two ωn circles: in a quarter of the figure more labels would run into each other.
+    wns = [w for w in MaxNLocator(2).tick_values(0.0, farthest) if 0 < w < 1.25 * farthest]
+    panels.pole_map.update(
+        {"open loop": open_loop, "closed loop": closed_loop},
+        wns_rad_s=wns,
+        extent_of=("open loop", "closed loop"),
+    )
+    return panels.pole_map.view
+
+
+def show_torque(panels: ReportPanels, trace: Trace, limit_nm: float) -> Hashable:
+    """The motor torques; a limit near them is drawn dotted. Returns the view."""
+    axes = panels.torque_axes
+    for j, line in enumerate(panels.torques):
+        line.set_data(trace.t_s, trace.tau[:, j])
     tau = trace.tau if len(trace) else np.zeros((1, 1))
     low, high = min(0.0, float(tau.min())), max(0.0, float(tau.max()))
     shown = [sign * limit_nm for sign, end in ((1, high), (-1, low)) if limit_nm <= 1.5 * abs(end)]
-    for limit in shown:
-        axes.axhline(limit, color="0.5", linestyle=":", linewidth=1.0)
+    for sign, line in zip((1, -1), panels.limits, strict=True):
+        line.set_ydata([sign * limit_nm] * 2)
+        line.set_visible(sign * limit_nm in shown)
     low, high = min(low, *shown, 0.0), max(high, *shown, 0.0)
     pad = 0.1 * max(high - low, 0.1)
-    axes.set_ylim(low - pad, high + pad)
-    axes.set_ylabel("torque [N·m]", fontsize=8)
-    axes.set_xlabel("time [s]", fontsize=8)
-    panel_title(
-        axes, f"motor torque (dotted: its ±{limit_nm:g} N·m limit)" if shown else "motor torque"
-    )
-    if len(names) > 1:
-        axes.legend(loc="center right", fontsize=7, frameon=False, ncol=len(names))
+    view = rounded_out(low - pad, high + pad)
+    axes.set_ylim(*view)
+    title = f"motor torque (dotted: its ±{limit_nm:g} N·m limit)" if shown else "motor torque"
+    panel_title(axes, title)
+    return view, title
+
+
+#: A step title longer than this [characters] would run into the pole map: it takes two lines.
+TITLE_LINE_CHARACTERS = 72
+
+
+def step_title(step: str, run: LessonRun[Any, Any]) -> str:
+    """The angle panel's title: what the step did, then the challenges passed (on a second
+    line if one would run into the pole map)."""
+    line = f"{step} · {challenges_line(run)}"
+    return line if len(line) <= TITLE_LINE_CHARACTERS else f"{step}\n{challenges_line(run)}"
 
 
 def challenges_line(run: LessonRun[Any, Any]) -> str:
@@ -268,3 +372,10 @@ def gain_title(K: Sequence[Sequence[float]], params: Any) -> str:
         f"Q_velocity = 10^{params.log10_q_velocity:g} s²/rad², "
         f"R_torque = 10^{params.log10_r_torque:g} /(N·m)²"
     )
+
+
+def blitted(figure: Figure, changing: Sequence[Artist]) -> BlittedFigure:
+    """A :class:`BlittedFigure` for ``changing``, registered as the figure's blitter."""
+    blitter = BlittedFigure(figure, changing)
+    register_blitter(figure, blitter)
+    return blitter
