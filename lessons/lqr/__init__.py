@@ -93,6 +93,7 @@ What to try:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import weakref
 from collections.abc import Hashable, Sequence
@@ -326,7 +327,37 @@ class TradeOffCurve(NamedTuple):
 
 
 def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES) -> TradeOffCurve:
-    """The trade-off curve through the current design (linear, independent of the simulation)."""
+    """The trade-off curve through the current design (linear, independent of the simulation).
+
+    Cached on what it depends on: a slider that changes neither the design nor the step
+    (torque limit, noise) keeps the curve.
+    """
+    return _trade_off_curve(
+        params.q0_rad,
+        params.log10_q_angle,
+        params.log10_q_velocity,
+        params.log10_r_torque,
+        params.step_rad,
+        tuple(decades),
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _trade_off_curve(
+    q0_rad: float,
+    log10_q_angle: float,
+    log10_q_velocity: float,
+    log10_r_torque: float,
+    step_rad: float,
+    decades: tuple[float, ...],
+) -> TradeOffCurve:
+    params = Params(
+        log10_q_angle=log10_q_angle,
+        log10_q_velocity=log10_q_velocity,
+        log10_r_torque=log10_r_torque,
+        q0_rad=q0_rad,
+        step_rad=step_rad,
+    )
     design = joint_design(asset_model(MODEL_FILE), params)
     plant = design.plant
     tracking, effort, poles = [], [], []
@@ -336,7 +367,10 @@ def trade_off_curve(params: Params, decades: Sequence[float] = TRADE_OFF_DECADES
         tracking.append(costs[0])
         effort.append(costs[1])
         poles.append(scaled.closed_loop_poles)
-    return TradeOffCurve(np.array(decades), np.array(tracking), np.array(effort), np.array(poles))
+    curve = TradeOffCurve(np.array(decades), np.array(tracking), np.array(effort), np.array(poles))
+    for values in curve:
+        values.setflags(write=False)  # shared by every caller
+    return curve
 
 
 def measure(params: Params, result: SimulationResult) -> Metrics:

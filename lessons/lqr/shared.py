@@ -79,13 +79,32 @@ def design_lqr(
     log10_q_velocity: float,
     log10_r_torque: float,
 ) -> Design:
-    """Linearise ``model`` at rest at ``q0_rad`` and solve LQR with the weights 10^value."""
-    plant = linearize(model, q0_rad)
+    """Linearise ``model`` at rest at ``q0_rad`` and solve LQR with the weights 10^value.
+
+    Cached on the model and the arguments: a run builds its controller, measures and draws
+    from one design, and a slider that changes no weight (noise, step, torque limit) keeps it.
+    Its arrays are read only, since every caller shares them.
+    """
+    q0 = tuple(float(q) for q in np.atleast_1d(np.asarray(q0_rad, dtype=float)))
+    return _design_lqr(model, q0, log10_q_angle, log10_q_velocity, log10_r_torque)
+
+
+@functools.lru_cache(maxsize=16)
+def _design_lqr(
+    model: mujoco.MjModel,
+    q0_rad: tuple[float, ...],
+    log10_q_angle: float,
+    log10_q_velocity: float,
+    log10_r_torque: float,
+) -> Design:
+    plant = linearize(model, q0_rad[0] if len(q0_rad) == 1 else list(q0_rad))
     n = plant.n_states // 2
     Q = np.diag([10.0**log10_q_angle] * n + [10.0**log10_q_velocity] * n)
     R = 10.0**log10_r_torque * np.eye(plant.n_inputs)
     design = lqr(plant.A, plant.B, Q, R)
     N = reference_gain(plant.A, plant.B, plant.C, design.K)
+    for shared in (Q, R, design.K, design.P, design.closed_loop_poles, N):
+        shared.setflags(write=False)
     return Design(plant, Q, R, design, N)
 
 
