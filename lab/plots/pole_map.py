@@ -93,7 +93,8 @@ class PoleMap:
         axes: Drawn on (its limits, aspect and grid belong to the map).
         names: The pole sets shown, each one of :data:`POLE_SETS`; one marker line each.
         zetas: Damping ratios of the constant-ζ rays, each in (0, 1).
-        circles: At most this many constant-ωn circles (round values) when none are given.
+        circles: The constant-ωn circles, when none are given, are round values inside the
+            extent, as ``MaxNLocator(circles)`` ticks it (3: two circles, 4: three or four).
 
     Attributes:
         lines: Each pole set's ``Line2D`` (one marker per pole), by name.

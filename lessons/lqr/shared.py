@@ -279,7 +279,9 @@ def build_panels(figure: Figure, torque_names: Sequence[str], locus: bool = Fals
     angle_axes, torque_axes, poles_figure, other_axes = report_layout(figure)
     poles_axes = poles_figure.add_subplot()
     poles_figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
-    pole_map = PoleMap(poles_axes, ("open loop", "closed loop"), zetas=POLE_MAP_ZETAS)
+    # Two ωn circles (at round values inside the rounded-out extent, so they change with it
+    # only): in a quarter of the figure more labels would run into each other.
+    pole_map = PoleMap(poles_axes, ("open loop", "closed loop"), zetas=POLE_MAP_ZETAS, circles=3)
     locus_line = None
     if locus:
         (locus_line,) = poles_axes.plot(
@@ -336,14 +338,7 @@ def show_poles(panels: ReportPanels, design: Design) -> Hashable:
     """Open- and closed-loop poles (the locus, if any, is the lesson's); returns the view."""
     open_loop = np.linalg.eigvals(design.plant.A)
     closed_loop = design.lqr.closed_loop_poles
-    farthest = float(np.abs(np.concatenate([open_loop, closed_loop])).max())
-    # Two ωn circles: in a quarter of the figure more labels would run into each other.
-    wns = [w for w in MaxNLocator(2).tick_values(0.0, farthest) if 0 < w < 1.25 * farthest]
-    panels.pole_map.update(
-        {"open loop": open_loop, "closed loop": closed_loop},
-        wns_rad_s=wns,
-        extent_of=("open loop", "closed loop"),
-    )
+    panels.pole_map.update({"open loop": open_loop, "closed loop": closed_loop})
     return panels.pole_map.view
 
 
