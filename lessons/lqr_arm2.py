@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import weakref
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -22,7 +21,7 @@ from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider
 from lab.plots.pole_map import rounded_view
-from lab.plots.render import BlittedFigure
+from lab.plots.render import BlittedFigure, figure_state
 from lab.plots.step_response import settled_note, settling_text
 from lab.pushes import JointPush
 from lab.results import flattened
@@ -366,9 +365,6 @@ class _Report:
         ]
 
 
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
-
-
 def _build_report(figure: Figure) -> _Report:
     panels = build_panels(figure, JOINT_NAMES)
     angle_axes, push_axes = panels.angle_axes, panels.other_axes
@@ -442,9 +438,9 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
     A figure drawn by this function before is updated in place (fast); any other is cleared.
     """
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("lqr_arm2_report")
     if report is None or not report.panels.is_on(figure):
-        report = _REPORTS[figure] = _build_report(figure)
+        report = figure_state(figure)["lqr_arm2_report"] = _build_report(figure)
     panels = report.panels
     design = arm_design(asset_model(ARM_MODEL_FILE), params)
     base = np.array([params.shoulder_q0_rad, params.elbow_q0_rad])

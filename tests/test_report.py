@@ -20,6 +20,7 @@ from lab.server.report import (
     RenderProcessLost,
     ReportWorker,
     render_report,
+    start_render_pool,
 )
 from lessons import LESSONS
 
@@ -163,3 +164,19 @@ def test_the_render_process_leaves_mujocos_opengl_and_its_subprocesses_alone() -
         assert not render_pool.submit(imported, "glfw").result(timeout=30)
     finally:
         render_pool.shutdown(wait=True, cancel_futures=True, timeout_s=1.0)
+
+
+def test_render_processes_run_one_blas_thread_without_changing_the_servers_environment(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    pool = start_render_pool()
+    try:
+        assert pool.submit(os.getenv, "OPENBLAS_NUM_THREADS").result(timeout=60) == "1"
+        assert pool.submit(os.getenv, "MUJOCO_GL").result(timeout=60) in (
+            "disable",
+            os.getenv("MUJOCO_GL"),
+        )
+    finally:
+        pool.shutdown()
+    assert "OPENBLAS_NUM_THREADS" not in os.environ, "the server's own environment is left alone"

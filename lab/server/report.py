@@ -140,6 +140,10 @@ def _ignore_ctrl_c() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+#: The render processes' environment, where the server's does not set these.
+_RENDER_ENVIRONMENT = {"MUJOCO_GL": "disable", "OPENBLAS_NUM_THREADS": "1"}
+
+
 def start_render_pool(workers: int = 1) -> ProcessPoolExecutor:
     """A pool of render processes, started with ``spawn`` (forking a process that runs threads —
     viser's, MuJoCo's — is unsafe) and warmed up in the background.
@@ -151,13 +155,15 @@ def start_render_pool(workers: int = 1) -> ProcessPoolExecutor:
     They start with MuJoCo's OpenGL off (``MUJOCO_GL=disable``, unless set): nothing here renders
     with it, and ``import mujoco`` would otherwise load glfw, which runs a Python subprocess per
     candidate library to read its version. A render process stopped during its imports leaves
-    that subprocess printing a BrokenPipeError traceback into the server's terminal.
+    that subprocess printing a BrokenPipeError traceback into the server's terminal. And with
+    one BLAS thread (``OPENBLAS_NUM_THREADS=1``, unless set): their matrices are 2×2 to 8×8, and
+    on a loaded machine OpenBLAS's threads made one 4×4 triangular solve take 15.6 ms instead of
+    0.02 ms (one LQR design 32 ms instead of 1.5 ms).
     """
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main_thread else None
-    gl_unset = "MUJOCO_GL" not in os.environ
-    if gl_unset:  # for the spawn only: the children copy the environment when they start
-        os.environ["MUJOCO_GL"] = "disable"
+    unset = {name: value for name, value in _RENDER_ENVIRONMENT.items() if name not in os.environ}
+    os.environ.update(unset)  # for the spawn only: the children copy the environment at start
     try:
         pool = ProcessPoolExecutor(
             max_workers=workers,
@@ -169,8 +175,8 @@ def start_render_pool(workers: int = 1) -> ProcessPoolExecutor:
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
-        if gl_unset:
-            os.environ.pop("MUJOCO_GL", None)
+        for name in unset:
+            os.environ.pop(name, None)
     return pool
 
 

@@ -95,7 +95,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import weakref
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -115,7 +114,7 @@ from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.linearization import LinearModel
 from lab.parameters import slider
 from lab.plots.pole_map import rounded_view
-from lab.plots.render import BlittedFigure
+from lab.plots.render import BlittedFigure, figure_state
 from lab.plots.step_response import settled_note, settling_text
 from lab.results import flattened
 from lab.sim.reference import StepReference
@@ -504,9 +503,6 @@ class _Report:
         ]
 
 
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
-
-
 def _build_report(figure: Figure) -> _Report:
     panels = build_panels(figure, ("motor torque",), locus=True)
     angle_axes, trade_axes = panels.angle_axes, panels.other_axes
@@ -591,9 +587,9 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     A figure drawn by this function before is updated in place (fast); any other is cleared.
     """
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("lqr_report")
     if report is None or not report.panels.is_on(figure):
-        report = _REPORTS[figure] = _build_report(figure)
+        report = figure_state(figure)["lqr_report"] = _build_report(figure)
     panels = report.panels
     design = joint_design(asset_model(MODEL_FILE), params)
     curve = trade_off_curve(params)

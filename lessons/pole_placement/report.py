@@ -11,7 +11,6 @@ is rounded out, so most slider changes keep the background.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Hashable
 from dataclasses import dataclass
 
@@ -25,7 +24,7 @@ from matplotlib.text import Text
 from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
 from lab.plots.pole_map import PoleMap, rounded_out, rounded_view
-from lab.plots.render import BlittedFigure, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter
 from lab.plots.step_response import settled_note, settling_text
 from lab.sim.trace import Trace
 from lessons.pole_placement.model import (
@@ -71,18 +70,15 @@ class _Report:
         ]
 
 
-_REPORTS: weakref.WeakKeyDictionary[Figure, _Report] = weakref.WeakKeyDictionary()
-
-
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Step response with its linear prediction, torque, pole map, and the velocity estimate.
 
     A figure drawn by this function before is updated in place (fast); any other is cleared.
     """
     params, metrics, trace = run.params, run.metrics, run.result.trace
-    report = _REPORTS.get(figure)
+    report = figure_state(figure).get("pole_placement_report")
     if report is None or report.left not in figure.subfigs or report.angle_axes not in figure.axes:
-        report = _REPORTS[figure] = _build(figure)
+        report = figure_state(figure)["pole_placement_report"] = _build(figure)
     prediction = linear_prediction(design(asset_model(), params), params, trace.t_s)
     history = recorded_estimate(trace)
     time_view = _time_view(trace.t_s)
