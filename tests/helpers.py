@@ -59,3 +59,25 @@ def imported(module_name: str) -> bool:
     import sys
 
     return module_name in sys.modules
+
+
+def differing_px(image: Any, expected: Any) -> int:
+    """How many pixels of two (H, W, 3) images differ (in any channel)."""
+    import numpy as np
+
+    assert image.shape == expected.shape, f"{image.shape} vs {expected.shape}"
+    return int(np.count_nonzero(np.any(image != expected, axis=2)))
+
+
+def count_full_draws(figure: Any) -> list[int]:
+    """A list that grows by one on every full draw of ``figure``'s canvas from now on."""
+    draws: list[int] = []
+    canvas = figure.canvas
+    original = canvas.draw
+
+    def counted_draw() -> None:
+        draws.append(1)
+        original()
+
+    canvas.draw = counted_draw
+    return draws

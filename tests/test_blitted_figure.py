@@ -7,6 +7,7 @@ import weakref
 
 import numpy as np
 import pytest
+from helpers import count_full_draws, differing_px
 from matplotlib.figure import Figure
 
 from lab.lesson import run_lesson
@@ -16,10 +17,6 @@ from lessons import LESSONS
 #: Pixels a blitted image may differ by from a full draw: where a curve crosses the axes' frame,
 #: blitting draws the curve over the frame, a full draw the frame over the curve.
 FRAME_CROSSING_PX = 40
-
-
-def _differing_px(image: np.ndarray, expected: np.ndarray) -> int:
-    return int(np.count_nonzero(np.any(image != expected, axis=2)))
 
 
 def _figure() -> tuple[Figure, BlittedFigure, object, object]:
@@ -62,21 +59,13 @@ def test_a_blitted_update_is_a_full_draw_but_where_a_curve_crosses_the_frame_of_
         expected = _full_draw(
             t, np.sin(2 * np.pi * frequency * t), f"f = {frequency:g} Hz", (-1.5, 1.5)
         )
-        differing = _differing_px(image, expected)
+        differing = differing_px(image, expected)
         assert differing <= FRAME_CROSSING_PX, f"update {k}: {differing} px differ from a full draw"
 
 
 def test_the_background_is_drawn_again_only_when_the_view_changes() -> None:
     figure, blitted, line, _ = _figure()
-    draws = []
-    canvas = figure.canvas
-    original = canvas.draw
-
-    def counted_draw() -> None:
-        draws.append(1)
-        original()
-
-    canvas.draw = counted_draw  # type: ignore[method-assign]
+    draws = count_full_draws(figure)
     t = np.linspace(0.0, 1.0, 50)
     for amplitude in (0.5, 0.8, 1.0):
         line.set_data(t, amplitude * t)  # type: ignore[attr-defined]
@@ -86,7 +75,7 @@ def test_the_background_is_drawn_again_only_when_the_view_changes() -> None:
     blitted.view = (-3.0, 3.0)
     image = figure_to_rgb(figure)
     assert len(draws) == 2, "a new view draws its background once"
-    assert _differing_px(image, _full_draw(t, 1.0 * t, "", (-3.0, 3.0))) <= FRAME_CROSSING_PX
+    assert differing_px(image, _full_draw(t, 1.0 * t, "", (-3.0, 3.0))) <= FRAME_CROSSING_PX
 
 
 @pytest.mark.parametrize("name", list(LESSONS))

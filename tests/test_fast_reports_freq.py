@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers import count_full_draws, differing_px
 from matplotlib.figure import Figure
 from PIL import Image
 
@@ -66,10 +67,6 @@ def _fresh_full_draw(lesson: Lesson[Any, Any], run: LessonRun[Any, Any]) -> np.n
     return _png_pixels(figure)
 
 
-def _differing_px(image: np.ndarray, expected: np.ndarray) -> int:
-    return int(np.count_nonzero(np.any(image != expected, axis=2)))
-
-
 @pytest.mark.parametrize("name", list(CASES))
 def test_a_blitted_report_after_slider_changes_is_a_full_draw_of_the_same_run(name: str) -> None:
     lesson, figure = LESSONS[name], new_figure()
@@ -80,7 +77,7 @@ def test_a_blitted_report_after_slider_changes_is_a_full_draw_of_the_same_run(na
             ("a full draw of the same figure", _png_pixels(figure)),
             ("a report drawn on a new figure", _fresh_full_draw(lesson, run)),
         ):
-            differing = _differing_px(blitted, expected)
+            differing = differing_px(blitted, expected)
             assert differing <= FRAME_CROSSING_PX, (
                 f"{name}, case {k} ({CASES[name][k]}): {differing} px differ from {what}"
             )
@@ -94,28 +91,15 @@ def test_a_report_drawn_for_other_parameters_changes_and_for_the_same_does_not(n
     image = figure_to_rgb(figure)
     lesson.draw_report(figure, second)
     changed = figure_to_rgb(figure)
-    assert _differing_px(changed, image) > 100, "another Kp should change the report"
+    assert differing_px(changed, image) > 100, "another Kp should change the report"
     lesson.draw_report(figure, first)
     assert np.array_equal(figure_to_rgb(figure), image), "the same run, the same image"
-
-
-def _count_full_draws(figure: Figure) -> list[int]:
-    draws: list[int] = []
-    canvas = figure.canvas
-    original = canvas.draw
-
-    def counted_draw() -> None:
-        draws.append(1)
-        original()
-
-    canvas.draw = counted_draw  # type: ignore[method-assign]
-    return draws
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_moving_the_gain_slider_keeps_the_background(name: str) -> None:
     lesson, figure = LESSONS[name], new_figure()
-    draws = _count_full_draws(figure)
+    draws = count_full_draws(figure)
     first, second, *_ = _runs(name)
     for run in (first, second, first):
         lesson.draw_report(figure, run)

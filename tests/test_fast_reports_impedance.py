@@ -9,6 +9,7 @@ import io
 import mujoco
 import numpy as np
 import pytest
+from helpers import differing_px
 from PIL import Image
 
 from lab.lesson import LessonRun, run_lesson
@@ -24,10 +25,6 @@ FRAME_CROSSINGS_PX = 150
 
 def _full_draw(figure: object) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(figure_to_png(figure))).convert("RGB"))  # type: ignore[arg-type]
-
-
-def _differing_px(image: np.ndarray, expected: np.ndarray) -> int:
-    return int(np.count_nonzero(np.any(image != expected, axis=2)))
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +45,7 @@ def test_a_blitted_report_after_slider_changes_matches_a_full_draw_of_the_same_r
     for name in ("default", "stiffer", "default", "admittance", "stiffer"):
         LESSON.draw_report(figure, runs[name])
         blitted = figure_to_rgb(figure)
-        differing = _differing_px(blitted, _full_draw(figure))
+        differing = differing_px(blitted, _full_draw(figure))
         assert differing <= FRAME_CROSSINGS_PX, (
             f"{name}: {differing} px of the blitted report differ from a full draw"
         )
@@ -62,7 +59,7 @@ def test_another_run_changes_the_image_and_the_same_run_gives_the_same_one(
     first = figure_to_rgb(figure)
     LESSON.draw_report(figure, runs["stiffer"])
     second = figure_to_rgb(figure)
-    assert _differing_px(first, second) > 500, "K_d x 500 → 700 N/m must change the report"
+    assert differing_px(first, second) > 500, "K_d x 500 → 700 N/m must change the report"
     LESSON.draw_report(figure, runs["default"])
     assert np.array_equal(figure_to_rgb(figure), first), "the same run must give the same image"
 

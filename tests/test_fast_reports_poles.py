@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
+from helpers import count_full_draws, differing_px
 from matplotlib.image import imread
 
 from lab.lesson import LessonRun, run_lesson
@@ -51,24 +51,6 @@ def _full_draw(lesson_name: str, run: LessonRun[Any, Any]) -> np.ndarray:
     return np.round(rgba[..., :3] * 255).astype(np.uint8)
 
 
-def _differing_px(image: np.ndarray, expected: np.ndarray) -> int:
-    assert image.shape == expected.shape, f"{image.shape} vs {expected.shape}"
-    return int(np.count_nonzero(np.any(image != expected, axis=2)))
-
-
-def _count_draws(figure: Figure) -> list[int]:
-    draws: list[int] = []
-    canvas = figure.canvas
-    original = canvas.draw
-
-    def counted_draw() -> None:
-        draws.append(1)
-        original()
-
-    canvas.draw = counted_draw  # type: ignore[method-assign]
-    return draws
-
-
 @pytest.mark.parametrize("lesson_name", sorted(SLIDER_CHANGES))
 def test_after_a_slider_change_the_blitted_report_is_a_full_draw_of_the_same_run(
     lesson_name: str,
@@ -80,11 +62,11 @@ def test_after_a_slider_change_the_blitted_report_is_a_full_draw_of_the_same_run
     before = figure_to_rgb(figure)
     lesson.draw_report(figure, second)
     after = figure_to_rgb(figure)
-    differing = _differing_px(after, _full_draw(lesson_name, second))
+    differing = differing_px(after, _full_draw(lesson_name, second))
     assert differing <= BLIT_TOLERANCE_PX, (
         f"{lesson_name}: after the slider change {differing} px differ from a full draw"
     )
-    changed = _differing_px(after, before)
+    changed = differing_px(after, before)
     assert changed > 2000, (
         f"{lesson_name}: other parameters should change the report ({changed} px)"
     )
@@ -97,11 +79,11 @@ def test_a_change_that_keeps_the_view_draws_no_new_background(lesson_name: str) 
     first, second = _run(lesson_name), _run(lesson_name, **SAME_VIEW_CHANGES[lesson_name])
     lesson.draw_report(figure, first)
     figure_to_rgb(figure)
-    draws = _count_draws(figure)
+    draws = count_full_draws(figure)
     lesson.draw_report(figure, second)
     image = figure_to_rgb(figure)
     assert draws == [], f"{lesson_name}: the view is the same, the background should be reused"
-    differing = _differing_px(image, _full_draw(lesson_name, second))
+    differing = differing_px(image, _full_draw(lesson_name, second))
     assert differing <= BLIT_TOLERANCE_PX, f"{lesson_name}: {differing} px differ from a full draw"
 
 
@@ -115,7 +97,7 @@ def test_a_figure_cleared_by_someone_else_is_built_again(lesson_name: str) -> No
     figure.clear()
     figure.add_subplot().plot([0, 1], [0, 1])
     lesson.draw_report(figure, run)
-    differing = _differing_px(figure_to_rgb(figure), _full_draw(lesson_name, run))
+    differing = differing_px(figure_to_rgb(figure), _full_draw(lesson_name, run))
     assert differing <= BLIT_TOLERANCE_PX, f"{lesson_name}: {differing} px differ after a clear"
 
 

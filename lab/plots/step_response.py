@@ -10,20 +10,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 
 from lab.analysis.step_metrics import StepMetrics
-from lab.plots.render import figure_state, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter
 from lab.sim.trace import Trace
 
 #: Colours of the controller terms (P, I, D, gravity feedforward).
@@ -39,7 +37,7 @@ NOT_REACHED = "not reached"
 
 @dataclass
 class _Artists:
-    """The persistent artists of one step-response figure, and its blitting state."""
+    """The persistent artists of one step-response figure, and their blitter."""
 
     angle_axes: Axes
     torque_axes: Axes
@@ -51,9 +49,7 @@ class _Artists:
     tau: Line2D
     terms: dict[str, Line2D]
     limits: tuple[Line2D, Line2D]
-    view: tuple[float, ...] = ()
-    _background: Any = None
-    _background_view: tuple[float, ...] | None = None
+    blitted: BlittedFigure = field(init=False)
 
     def changing(self) -> list[Artist]:
         """Everything a new run changes (the rest — axes, ticks, legends — is the background)."""
@@ -68,25 +64,6 @@ class _Artists:
             *self.terms.values(),
             self.tau,
         ]
-
-    def set_animated(self, animated: bool) -> None:
-        for artist in self.changing():
-            artist.set_animated(animated)
-        self._background = None
-
-    def blit(self, canvas: FigureCanvasAgg) -> None:
-        """Restore the background if the view (limits) is unchanged, else redraw and copy it;
-        then draw the changing artists over it."""
-        figure = self.angle_axes.figure
-        if self._background is None or self._background_view != self.view:
-            canvas.draw()  # animated artists are skipped: this is the background
-            self._background = canvas.copy_from_bbox(figure.bbox)
-            self._background_view = self.view
-        else:
-            canvas.restore_region(self._background)
-        for artist in self.changing():
-            if artist.get_visible() and artist.axes is not None:
-                artist.axes.draw_artist(artist)
 
 
 def _build(figure: Figure, term_names: Sequence[str]) -> _Artists:
@@ -161,8 +138,8 @@ def _build(figure: Figure, term_names: Sequence[str]) -> _Artists:
         borderaxespad=0.1,
     )
     artists = _Artists(angle_axes, torque_axes, q, q_ref, band, settle, box, tau, terms, limits)
-    artists.set_animated(True)
-    register_blitter(figure, artists)
+    artists.blitted = BlittedFigure(figure, artists.changing())
+    register_blitter(figure, artists.blitted)
     return artists
 
 
@@ -223,7 +200,7 @@ def draw_step_response(
     artists.angle_axes.set_xlim(start, end)
     artists.angle_axes.set_ylim(*angle_range)
     artists.torque_axes.set_ylim(*torque_range)
-    artists.view = (start, end, *angle_range, *torque_range)
+    artists.blitted.view = (start, end, *angle_range, *torque_range)
 
 
 def _show_band(artists: _Artists, metrics: StepMetrics, step_time_s: float) -> None:
