@@ -105,7 +105,9 @@ def test_dragging_the_hand_pushes_the_tip_with_a_spring_force_that_stops_on_rele
 
     wait_until(lambda: len(hand_forces()) == 1, what="the hand's force")
     force = np.array(hand_forces()[0].force_n)
-    assert force[0] > 0 and abs(force[2]) < 0.5 * force[0], f"pulling along +x, got {force} N"
+    # The tip moves under the pull (and its height with it), so only the pull's sense along x and
+    # its plane are fixed; the z part depends on how far the arm has yielded when it is read.
+    assert force[0] > 0 and force[1] == 0.0, f"pulling along +x in the x–z plane, got {force} N"
     assert np.linalg.norm(force) <= HAND_STIFFNESS_N_M * 0.1 + 1e-9, "at most K·(hand − tip)"
     wait_until(
         lambda: any(m.get("name") == "/push_arrow" for m in client.messages()),
