@@ -192,7 +192,7 @@ def _run(args: argparse.Namespace) -> int:
     duration_s = _parse_duration(args.duration)
     if args.plot:
         _check_plot_path(args.plot)  # before the run, which can take a while
-    simulated_s = duration_s if duration_s is not None else lesson.duration_s
+    simulated_s = duration_s if duration_s is not None else lesson.duration_for(params)
     from lab.lesson import measure_reports_progress
 
     slow = simulated_s >= PROGRESS_FROM_S or (

@@ -357,7 +357,10 @@ class Lesson(Generic[P, M]):
         narrative: Markdown front page (learning goals, what to try, equations).
         params_type: The frozen ``Params`` dataclass.
         model_file: MJCF file in ``assets/``.
-        duration_s: Default length of a headless run [s].
+        duration_s: Default length of a headless run [s] (the longest any settings need).
+        run_duration: ``(params) -> seconds``: the length a run with these settings needs (a
+            fast trajectory is over sooner), or None for ``duration_s`` always. The server's
+            report and ``robot-lab run`` use it; an explicit ``--duration`` wins.
         build_simulation: ``(model, params) -> Simulation`` at rest at the start.
         apply_params: ``(simulation, params) -> None``: change a live simulation in place.
         measure: ``(params, result) -> metrics``. A measure that runs more experiments of
@@ -414,9 +417,20 @@ class Lesson(Generic[P, M]):
     divergence_hint: str | Callable[[Any], str] = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()
+    run_duration: Callable[[P], float] | None = None
 
     def default_params(self) -> P:
         return self.params_type()
+
+    def duration_for(self, params: P) -> float:
+        """How long a headless run with ``params`` lasts [s]: ``run_duration(params)`` when the
+        lesson declares it, else ``duration_s``."""
+        if self.run_duration is None:
+            return self.duration_s
+        duration = float(self.run_duration(params))
+        if not (math.isfinite(duration) and duration > 0):
+            raise LabError(f"{self.name}: run_duration gave {duration!r} s; it must be > 0")
+        return duration
 
     def load_model(self) -> mujoco.MjModel:
         return load_model(self.model_file)
@@ -499,7 +513,7 @@ def run_lesson(
     """Run a lesson headless from rest and measure it."""
     model = model if model is not None else lesson.load_model()
     simulation = lesson.build_simulation(model, params)
-    duration = duration_s if duration_s is not None else lesson.duration_s
+    duration = duration_s if duration_s is not None else lesson.duration_for(params)
     if progress is not None and measure_reports_progress(lesson.measure):
         # The measurement runs its own experiments: the run is the first fifth of the bar.
         report = progress

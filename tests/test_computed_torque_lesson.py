@@ -409,3 +409,28 @@ def test_a_joint_space_trajectory_draws_no_tool_path() -> None:
         ARM2_LESSON.load_model(), Params(trajectory="quintic")
     )
     assert ARM2_LESSON.scene_paths(simulation) == ()
+
+
+@pytest.mark.parametrize("lesson", [ARM2_LESSON, ARM7_LESSON], ids=lambda lesson: lesson.name)
+def test_a_run_lasts_until_its_trajectory_ends_and_a_second_more(lesson: Any) -> None:
+    arm = ARM2 if lesson is ARM2_LESSON else ARM7
+    for trajectory in ("quintic", "circle"):
+        for speed in (0.5, 1.0, 2.0):
+            params = dataclasses.replace(Params(), trajectory=trajectory, speed=speed)
+            end_s = motion_end_s(arm, trajectory, speed)
+            assert lesson.duration_for(params) == pytest.approx(end_s + 1.0)
+            assert lesson.duration_for(params) <= lesson.duration_s + 1e-12, "within the longest"
+    sines = dataclasses.replace(Params(), trajectory="sines", speed=2.0)
+    circle = dataclasses.replace(sines, trajectory="circle")
+    assert lesson.duration_for(sines) == lesson.duration_for(circle), "the sines run as the circle"
+    slowest = max(
+        lesson.duration_for(dataclasses.replace(Params(), trajectory=kind, speed=0.5))
+        for kind in TRAJECTORIES
+    )
+    assert slowest == pytest.approx(lesson.duration_s), "duration_s is the longest run"
+
+
+def test_a_headless_run_of_the_default_circle_stops_a_second_after_it() -> None:
+    lesson_run = run_lesson(ARM2_LESSON, dataclasses.replace(Params(), compare_on_sim=False))
+    end_s = motion_end_s(ARM2, "circle", 1.0)
+    assert lesson_run.result.trace.t_s[-1] == pytest.approx(end_s + 1.0 - 0.001, abs=1e-9)

@@ -251,3 +251,25 @@ def test_a_path_must_be_a_polyline_of_finite_3d_points() -> None:
         ScenePath("flat", np.zeros((4, 2)))
     with pytest.raises(LabError, match="finite"):
         ScenePath("lost", np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]))
+
+
+def _kp_tenths_of_a_second(params: Params) -> float:
+    return params.kp / 1000.0
+
+
+def test_a_lesson_that_declares_its_run_duration_runs_that_long_per_its_settings() -> None:
+    lesson = dataclasses.replace(REACH, run_duration=_kp_tenths_of_a_second)
+    for kp in (100.0, 250.0):
+        run = run_lesson(lesson, Params(kp=kp))
+        steps = round(kp / 1000.0 / 0.001)
+        assert len(run.result.trace) == steps, f"Kp = {kp}: {kp / 1000} s of 1 ms steps"
+    assert len(run_lesson(lesson, Params(kp=100.0), duration_s=0.05).result.trace) == 50, (
+        "an explicit duration wins"
+    )
+    assert REACH.duration_for(Params()) == REACH.duration_s, "without one, duration_s"
+
+
+def test_a_run_duration_that_is_not_a_positive_time_is_refused_with_its_value() -> None:
+    lesson = dataclasses.replace(REACH, run_duration=lambda params: -1.0)
+    with pytest.raises(LabError, match=r"reach7: run_duration gave -1\.0 s"):
+        run_lesson(lesson, Params())

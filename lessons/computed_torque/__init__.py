@@ -83,6 +83,7 @@ from lessons.computed_torque.arms import (
     Arm,
     arm_model,
     motion_end_s,
+    run_duration_for,
     run_duration_s,
 )
 from lessons.computed_torque.challenges import Thresholds, make_challenges
@@ -168,6 +169,11 @@ def make_scope(joint: int) -> LiveScope:
     )
 
 
+def duration_for(arm: Arm, params: Params) -> float:
+    """A run with ``params``: its trajectory at its speed, then a second at rest [s]."""
+    return run_duration_for(arm, params.trajectory, params.speed)
+
+
 def divergence_hint(params: Params) -> str:
     if params.controller == "robust":
         return "Widen the boundary layer φ or lower ρ: (Kd − Λ + ρ/φ)·1 ms must stay below 2."
@@ -221,6 +227,7 @@ def make_lesson(
         scene_paths=desired_path,
         divergence_hint=divergence_hint,
         headless_defaults=(("compare_on_sim", True),),
+        run_duration=functools.partial(duration_for, arm),
     )
 
 

@@ -9,6 +9,7 @@ scales time: the trajectory at speed s is the one at speed 1 run s times as fast
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -167,9 +168,24 @@ def motion_end_s(arm: Arm, kind: str, speed: float, start_time_s: float = 0.0) -
 
 
 def run_duration_s(arm: Arm) -> float:
-    """A headless run: the slowest trajectory at the slowest speed, then 1 s at rest [s]."""
+    """The longest headless run: the slowest trajectory at the slowest speed, then 1 s at rest
+    [s]."""
     slowest = max(QUINTIC_DURATION_S, (CIRCLE_REVOLUTIONS + 2) * arm.circle_period_s)
     return slowest / SLOWEST_SPEED + 1.0
+
+
+#: How long the arm is watched at rest after its trajectory ends [s].
+REST_AFTER_MOTION_S = 1.0
+
+
+def run_duration_for(arm: Arm, trajectory: str, speed: float) -> float:
+    """A headless run of ``trajectory`` at ``speed``: until the motion ends, then
+    REST_AFTER_MOTION_S at rest [s]; the sines, which never end, run as long as the circle
+    does [s]."""
+    end = motion_end_s(arm, trajectory, speed)
+    if not math.isfinite(end):
+        end = motion_end_s(arm, "circle", speed)
+    return end + REST_AFTER_MOTION_S
 
 
 #: Points on the drawn desired path of the tool (a closed polyline).

@@ -4,6 +4,7 @@ render process, with a real progress bar."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -124,6 +125,12 @@ class SweepPanel:
             return
         self.image.image = image
         self.progress.value = 100.0
-        self.status.content = f"Done: {len(values)} runs of {self._lesson.duration_s:g} s." + (
+        params = self._params()
+        lengths = {
+            self._lesson.duration_for(dataclasses.replace(params, **{spec.name: value}))
+            for value in values
+        }
+        length = f" of {lengths.pop():g} s" if len(lengths) == 1 else ""
+        self.status.content = f"Done: {len(values)} runs{length}." + (
             f" {diverged} diverged (gaps in the curves)." if diverged else ""
         )
