@@ -434,3 +434,16 @@ def test_a_headless_run_of_the_default_circle_stops_a_second_after_it() -> None:
     lesson_run = run_lesson(ARM2_LESSON, dataclasses.replace(Params(), compare_on_sim=False))
     end_s = motion_end_s(ARM2, "circle", 1.0)
     assert lesson_run.result.trace.t_s[-1] == pytest.approx(end_s + 1.0 - 0.001, abs=1e-9)
+
+
+def test_the_torque_limit_scales_every_motor_of_arm7_by_its_own_rating() -> None:
+    model = arm_model("arm7.xml")
+    rating = np.max(np.abs(model.actuator_ctrlrange), axis=1)
+    params = dataclasses.replace(Params(), torque_limit_scale=0.25, compare_on_sim=False)
+    simulation = ARM7_LESSON.build_simulation(model, params)
+    np.testing.assert_allclose(simulation.torque_limit_nm, 0.25 * rating)
+    assert set(rating.tolist()) == {87.0, 12.0}, "arm7's shoulder and wrist motors differ"
+    tight = run("computed_torque_arm7", duration_s=1.0, torque_limit_scale=0.1)
+    peak = np.max(np.abs(tight.result.trace.tau), axis=0)
+    assert np.all(peak <= 0.1 * rating + 1e-12), "no motor beyond 10 % of its rating"
+    assert tight.metrics.tracking.time_at_limit_s > 0, "and the limit is hit, and reported"

@@ -326,6 +326,19 @@ def test_a_limit_above_the_hardware_range_is_capped_by_the_ctrlrange() -> None:
     )
 
 
+def test_a_torque_limit_scale_saturates_each_motor_at_that_fraction_of_its_own_rating() -> None:
+    run = simulate(lambda o: 1e6, duration_s=0.01, torque_limit_scale=0.3)
+    assert np.max(run.result.trace.tau) == pytest.approx(0.3 * 50.0), "30 % of joint.xml's 50 N·m"
+    lower = simulate(lambda o: 1e6, duration_s=0.01, torque_limit_scale=0.3, torque_limit_nm=4.0)
+    assert np.max(lower.result.trace.tau) == pytest.approx(4.0), "the lower of the two limits"
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.5, 1.5, math.nan])
+def test_a_torque_limit_scale_outside_0_to_1_is_refused_with_its_value(scale: float) -> None:
+    with pytest.raises(LabError, match=rf"torque_limit_scale={scale!r} must be in \(0, 1\]"):
+        simulate(torque_limit_scale=scale)
+
+
 # -- divergence ----------------------------------------------------------------------------------
 
 

@@ -58,6 +58,8 @@ class SimulationConfig:
     Attributes:
         control_rate_hz: Controller call rate [Hz]; a whole number of MuJoCo steps per period.
         torque_limit_nm: Motor saturation [N·m]; None = the MJCF ``ctrlrange``.
+        torque_limit_scale: Each motor saturates at this fraction of its own rating (the MJCF
+            ``ctrlrange``), in (0, 1]; with ``torque_limit_nm`` the lower of the two holds.
         actuator_lag_s: Time constant T_a of the first-order actuator lag [s]; 0 = none.
         measurement_delay_s: Sensor delay [s], rounded to whole control periods; 0 = none.
         noise_std_rad: Standard deviation of the Gaussian noise on measured q [rad].
@@ -71,6 +73,7 @@ class SimulationConfig:
 
     control_rate_hz: float = 1000.0
     torque_limit_nm: float | None = None
+    torque_limit_scale: float = 1.0
     actuator_lag_s: float = 0.0
     measurement_delay_s: float = 0.0
     noise_std_rad: float = 0.0
@@ -174,6 +177,11 @@ class Simulation:
     # -- configuration -------------------------------------------------------------------------
 
     @property
+    def torque_limit_nm(self) -> np.ndarray:
+        """Each motor's saturation now [N·m] (its rating, scaled and capped by the config)."""
+        return self._torque_limit_nm.copy()
+
+    @property
     def config(self) -> SimulationConfig:
         return self._config
 
@@ -234,7 +242,10 @@ class Simulation:
             else 1.0 - math.exp(-self.dt_s / config.actuator_lag_s)
         )
         ctrl_range = self.model.actuator_ctrlrange
-        hardware = np.max(np.abs(ctrl_range), axis=1)
+        scale = config.torque_limit_scale
+        if not 0.0 < scale <= 1.0:
+            raise LabError(f"torque_limit_scale={scale!r} must be in (0, 1]")
+        hardware = scale * np.max(np.abs(ctrl_range), axis=1)
         limit = (
             hardware
             if config.torque_limit_nm is None

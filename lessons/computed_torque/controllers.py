@@ -91,7 +91,7 @@ def make_controller(
 
 def config_of(params: Params) -> SimulationConfig:
     return SimulationConfig(
-        torque_limit_nm=params.torque_limit_nm, noise_std_rad=params.noise_std_rad
+        torque_limit_scale=params.torque_limit_scale, noise_std_rad=params.noise_std_rad
     )
 
 
@@ -129,7 +129,7 @@ def apply_params(arm: Arm, simulation: Simulation, params: Params) -> None:
     simulation.controller = make_controller(arm, model, params, reference, simulation.dt_s)
     simulation.config = dataclasses.replace(
         simulation.config,
-        torque_limit_nm=params.torque_limit_nm,
+        torque_limit_scale=params.torque_limit_scale,
         noise_std_rad=params.noise_std_rad,
     )
     set_plant(simulation, params)

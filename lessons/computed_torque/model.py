@@ -156,14 +156,15 @@ class Params:
         "law models; off: the rigid-body model is exact",
         group="Plant",
     )
-    torque_limit_nm: float = slider(
-        87.0,
-        low=1.0,
-        high=87.0,
-        step=0.5,
-        unit="N·m",
+    torque_limit_scale: float = slider(
+        1.0,
+        low=0.05,
+        high=1.0,
+        step=0.01,
+        unit="× rating",
         label="torque limit",
-        help="Saturation of each motor, capped at its own rating (arm2 40; arm7 87 and 12 N·m)",
+        help="Each motor saturates at this fraction of its own rating (arm2 40 N·m; arm7 87 N·m "
+        "on joints 1–4, 12 N·m on 5–7)",
         group="Plant",
     )
     noise_std_rad: float = slider(
@@ -244,9 +245,9 @@ def motion_window(arm: Arm, params: Params, trace: Trace) -> np.ndarray:
 
 
 def limits_nm(arm: Arm, params: Params) -> np.ndarray:
-    """Each motor's limit [N·m]: its rating, capped at the torque limit."""
+    """Each motor's limit [N·m]: its rating scaled by the torque limit."""
     rating = np.max(np.abs(arm_model(arm.model_file).actuator_ctrlrange), axis=1)
-    return np.asarray(np.minimum(rating, params.torque_limit_nm))
+    return np.asarray(params.torque_limit_scale * rating)
 
 
 def tracking(arm: Arm, params: Params, result: SimulationResult) -> Tracking:
