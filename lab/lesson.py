@@ -177,6 +177,28 @@ class Experiment(Generic[P]):
     draw: Callable[[Figure, ExperimentResult], None]
 
 
+#: The buttons every live tab has (a :class:`LiveAction` takes another label).
+TAB_BUTTONS = ("Reset", "New step", "Push")
+
+
+@dataclass(frozen=True)
+class LiveAction(Generic[P]):
+    """A button of the live arm that changes parameters now: "pick up the payload".
+
+    The server sets each changed parameter through its own widget, so the slider shows the new
+    value and the change is validated, applied and reported like one the student made.
+
+    Attributes:
+        label: Button text (not "Reset", "New step" or "Push", which the tab has already).
+        changes: ``(params) -> {name: value}``: the parameters to set.
+        notice: What the status line says after the button was pressed.
+    """
+
+    label: str
+    changes: Callable[[P], Mapping[str, Any]]
+    notice: str = ""
+
+
 @dataclass(frozen=True)
 class TaskSpaceTarget:
     """A desired end-effector position x_d the student drags in the 3D view (a gizmo).
@@ -390,6 +412,8 @@ class Lesson(Generic[P, M]):
         experiments: One-button experiments shown in their own tab (see :class:`Experiment`).
         headless_defaults: Parameter values ``robot-lab run`` uses unless ``--set`` overrides
             them: measurements too slow for every slider change but wanted when grading.
+        live_actions: Buttons beside Reset and Push that change parameters at once (see
+            :class:`LiveAction`).
     """
 
     name: str
@@ -418,6 +442,16 @@ class Lesson(Generic[P, M]):
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()
     run_duration: Callable[[P], float] | None = None
+    live_actions: tuple[LiveAction[P], ...] = ()
+
+    def __post_init__(self) -> None:
+        labels = [action.label for action in self.live_actions]
+        for label in labels:
+            if label in TAB_BUTTONS or labels.count(label) > 1:
+                raise LabError(
+                    f"{self.name}: the live action {label!r} would share its button's label "
+                    f"(the tab has {', '.join(TAB_BUTTONS)} and each action its own)"
+                )
 
     def default_params(self) -> P:
         return self.params_type()

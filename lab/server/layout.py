@@ -64,7 +64,9 @@ def build_tab(
     client, lesson = context.client, context.lesson
     gui = client.gui
     frame.show_lesson(lesson)
-    controls = ControlsPanel(gui, lesson, context.params(), frame.status, on_change, on_action)
+    controls = ControlsPanel(
+        gui, lesson, context.params(), frame.status, on_change, on_action, context.params
+    )
     with controls.actions_folder:
         push = LivePush(gui, lesson, context.model)
     report = ReportView(client, frame.report_image, controls.challenges)

@@ -71,6 +71,7 @@ import numpy as np
 from lab.dynamics import believed_model
 from lab.lesson import (
     Lesson,
+    LiveAction,
     LiveScope,
     ScopeSeries,
     SweepRange,
@@ -169,6 +170,23 @@ def make_scope(joint: int) -> LiveScope:
     )
 
 
+def holding(payload_kg: float, params: Params) -> dict[str, float]:
+    """A live action's change: the tool holds ``payload_kg`` from now (0: drops it)."""
+    return {"payload_kg": payload_kg}
+
+
+def payload_actions(payload_kg: float) -> tuple[LiveAction[Params], ...]:
+    """The live buttons that pick the payload up mid-run and drop it again."""
+    return (
+        LiveAction(
+            f"Pick up {payload_kg:g} kg",
+            functools.partial(holding, payload_kg),
+            f"The tool holds {payload_kg:g} kg now; no controller's model knows it.",
+        ),
+        LiveAction("Drop it", functools.partial(holding, 0.0), "The payload is dropped."),
+    )
+
+
 def duration_for(arm: Arm, params: Params) -> float:
     """A run with ``params``: its trajectory at its speed, then a second at rest [s]."""
     return run_duration_for(arm, params.trajectory, params.speed)
@@ -228,6 +246,7 @@ def make_lesson(
         divergence_hint=divergence_hint,
         headless_defaults=(("compare_on_sim", True),),
         run_duration=functools.partial(duration_for, arm),
+        live_actions=payload_actions(thresholds.payload_kg),
     )
 
 

@@ -12,13 +12,13 @@ from typing import Any
 
 import viser
 
-from lab.lesson import Lesson, first_steps
+from lab.lesson import TAB_BUTTONS, Lesson, LiveAction, first_steps
 from lab.parameters import param_specs, params_as_dict
 from lab.server.panels.report_view import challenges_markdown
 from lab.server.widgets import ParamChange, ParamControls, UpdateGate
 
 #: The Run buttons.
-RESET, NEW_STEP, PUSH = "Reset", "New step", "Push"
+RESET, NEW_STEP, PUSH = TAB_BUTTONS
 #: Parameter folders open on arrival (besides the first two, which always are).
 OPEN_GROUPS = ("Controller", "Parameters")
 #: How long a notice stays in the status line [s].
@@ -35,7 +35,8 @@ class ControlsPanel:
         params: Its initial parameters.
         status: The tab's status line (kept across lessons).
         on_change: Called with (name, safe value) after a valid parameter change.
-        on_action: Called with a Run button's name.
+        on_action: Called with a Run button's name (Reset, New step, Push).
+        current_params: ``() -> the tab's parameters now`` (a live action reads them).
     """
 
     def __init__(
@@ -46,8 +47,10 @@ class ControlsPanel:
         status: Any,
         on_change: ParamChange,
         on_action: Callable[[str], None],
+        current_params: Callable[[], Any] | None = None,
     ) -> None:
         self.status = status
+        self._current_params = current_params or (lambda: params)
         self._status_gate = UpdateGate()
         self._notice: tuple[float, str] = (0.0, "")
         self._widgets: list[Any] = []
@@ -65,6 +68,14 @@ class ControlsPanel:
                     on_action(event.target.value) if event.target.value in actions else None
                 )
             )
+            live = {action.label: action for action in lesson.live_actions}
+            if live:
+                live_buttons = gui.add_button_group("Now", options=tuple(live))
+                live_buttons.on_click(
+                    lambda event: (
+                        self.act(live[event.target.value]) if event.target.value in live else None
+                    )
+                )
         specs = param_specs(lesson.params_type)
         values = params_as_dict(params)
         self.controls: dict[str, ParamControls] = {}
@@ -89,6 +100,16 @@ class ControlsPanel:
             if name in controls.handles:
                 return controls.receive(name, raw)
         return None
+
+    def act(self, action: LiveAction[Any]) -> None:
+        """A live action: each parameter it changes is set through its own widget (validated
+        and applied as if the student had moved it; the widget shows the new value)."""
+        for name, value in action.changes(self._current_params()).items():
+            for controls in self.controls.values():
+                if name in controls.handles:
+                    controls.handles[name].value = value
+        if action.notice:
+            self.notify(action.notice)
 
     def notify(self, text: str) -> None:
         """Show ``text`` under the status line for :data:`NOTICE_S` seconds."""
