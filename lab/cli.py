@@ -1,6 +1,7 @@
 """``robot-lab``: serve the lab, list lessons, run a lesson headless.
 
     robot-lab serve [--lesson NAME] [--host 127.0.0.1] [--port 8080] [--allow-origin ORIGIN ...]
+                    [--token TOKEN] [--max-sessions N]
     robot-lab lessons
     robot-lab run LESSON [--set NAME=VALUE ...] [--duration SECONDS] [--json] [--plot FILE.png]
 
@@ -87,6 +88,27 @@ def _origin(text: str) -> str:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _token(text: str) -> str:
+    """A ``--token`` value (checked without repeating it: it is a secret)."""
+    from lab.server.access_token import check_token
+
+    try:
+        return check_token(text)
+    except LabError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _max_sessions(text: str) -> int:
+    """A ``--max-sessions`` value: a whole number ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--max-sessions {text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"--max-sessions {value}: at least 1 tab must fit")
+    return value
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="robot-lab", description="Robot Control Lab")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -110,6 +132,20 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="ORIGIN",
         help="also accept pages from ORIGIN (repeatable), e.g. a proxy: "
         "--allow-origin https://lab.example.edu (the lab's own address is always accepted)",
+    )
+    serve.add_argument(
+        "--token",
+        default=None,
+        type=_token,
+        help="the secret a link must carry (?token=…); a lab on a non-loopback --host gets a "
+        "random one unless given",
+    )
+    serve.add_argument(
+        "--max-sessions",
+        type=_max_sessions,
+        default=None,
+        metavar="N",
+        help="tabs with a live arm at once (default: 20); the next is told the lab is full",
     )
     serve.set_defaults(handler=_serve)
 
@@ -288,13 +324,15 @@ def _format_value(value: Any) -> str:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from lab.server.app import serve
+    from lab.server.app import DEFAULT_MAX_SESSIONS, serve
 
     serve(
         lesson_name=args.lesson,
         host=args.host,
         port=args.port,
         allowed_origins=tuple(args.allowed_origins),
+        token=args.token,
+        max_sessions=args.max_sessions if args.max_sessions is not None else DEFAULT_MAX_SESSIONS,
     )
     return 0
 

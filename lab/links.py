@@ -28,6 +28,9 @@ from lab.parameters import ParamSpec, coerce_value, param_specs, params_as_dict,
 
 #: The query key naming the lesson.
 LESSON_KEY = "lesson"
+#: The query key of a networked lab's access token (:mod:`lab.server.access_token`): never a
+#: parameter, never a note.
+TOKEN_KEY = "token"
 #: Query keys viser's page reads itself (viser 1.1.1, client/src): never a note.
 VISER_KEYS = frozenset(
     {
@@ -93,7 +96,7 @@ def read_link(query: str, lessons: Mapping[str, Lesson[Any, Any]], default_lesso
     entries: dict[str, str] = {}
     notes: list[str] = []
     for key, text in parse_qsl(query.removeprefix("?"), keep_blank_values=True):
-        if key in VISER_KEYS:
+        if key in VISER_KEYS or key == TOKEN_KEY:
             continue
         if key in entries:
             notes.append(f"{shown(key)} is given more than once; the last value is used.")

@@ -246,3 +246,35 @@ def test_the_wall_is_drawn_where_the_physics_has_it_not_where_the_mjcf_put_it(br
     finally:
         context.close()
         lab_server.stop()
+
+
+def test_a_lab_with_a_token_opens_from_its_link_and_keeps_the_token_in_the_address(
+    browser,
+) -> None:
+    from lessons import LESSONS
+
+    token = "browser-test-token-0123456789"
+    lab_server = LabServer({"pid_terms": LESSONS["pid_terms"]}, "pid_terms", port=0, token=token)
+    context = new_context(browser)
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    try:
+        assert page.goto(lab_server.url).status == 200
+        page.get_by_text(LESSONS["pid_terms"].title, exact=False).first.wait_for(
+            timeout=PAGE_WAIT_S * 1000
+        )
+        wait_until(lambda: latest_session(lab_server) is not None, PAGE_WAIT_S, "a session")
+        wait_until(lambda: "lesson=pid_terms" in page.url, PAGE_WAIT_S, "the setup's address")
+        assert f"token={token}" in page.url, f"a reload must still open the lab: {page.url}"
+        cookies = {c["name"]: c for c in context.cookies()}
+        cookie = cookies[f"robot_lab_token_{lab_server.port}"]
+        assert cookie["value"] == token and cookie["httpOnly"] and cookie["sameSite"] == "Strict"
+        assert not errors, errors
+        other = new_context(browser).new_page()
+        bare = f"http://127.0.0.1:{lab_server.port}/"
+        assert other.goto(bare).status == 403, "without the link's token: refused"
+        other.context.close()
+    finally:
+        context.close()
+        lab_server.stop()

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
 import sys
 import time
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -213,11 +216,20 @@ def test_serve_prints_its_url_and_stops_cleanly_on_ctrl_c() -> None:
             process.kill()
 
 
-def test_serve_on_a_non_loopback_host_warns_that_anyone_can_connect() -> None:
+def test_serve_on_a_non_loopback_host_prints_a_link_with_a_fresh_token_and_needs_it() -> None:
     process = _start_server("--host", "0.0.0.0")
     try:
         printed = _read_until(process, "Ctrl-C stops")
-        assert "anyone" in printed and "network" in printed, printed
+        assert "network" in printed and "token" in printed, printed
+        match = re.search(r"open (http://127\.0\.0\.1:(\d+)/\?token=([\w.~-]+)) ", printed)
+        assert match is not None, printed
+        url, port, token = match.group(1), int(match.group(2)), match.group(3)
+        assert len(token) >= 32, "a generated token is long"
+        assert f"<this machine's address>:{port}/?token={token}" in printed, "the LAN link too"
+        assert urllib.request.urlopen(url, timeout=10).status == 200
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
+        assert refused.value.code == 403, "the same lab without the token"
     finally:
         os.killpg(process.pid, signal.SIGINT)
         _rest_of_output(process)

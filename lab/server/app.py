@@ -43,6 +43,7 @@ from lab.errors import LabError
 from lab.lesson import Lesson
 from lab.links import Link, link_query, read_link
 from lab.server import guards
+from lab.server.access_token import AccessToken, check_token, new_token
 from lab.server.frame import TabFrame
 from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
@@ -75,6 +76,10 @@ STOP_RENDER_TIMEOUT_S = 1.0
 #: How long a browser tab's connect waits for its page's address before opening the default
 #: lesson [s]; an address that comes later is opened when it comes.
 LINK_WAIT_S = 10.0
+#: Tabs with a live arm at once, unless ``--max-sessions`` says otherwise: the size of the load
+#: benchmark (benchmarks/soak.py load: 20 tabs on one 2-core machine). Each holds a
+#: simulation thread; the next tab is told the lab is full rather than slowing everyone.
+DEFAULT_MAX_SESSIONS = 20
 #: The address to open on this machine for a server bound to every interface.
 LOCAL_NAME_OF_WILDCARD = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}
 
@@ -155,6 +160,8 @@ class _Tab:
     connected: bool = False
     departed: bool = False
     restarts_s: list[float] = dataclasses.field(default_factory=list)
+    #: Whether the tab holds one of the lab's ``max_sessions`` places.
+    admitted: bool = False
     #: Held while the tab's link is read and sent (the newest values are sent last).
     link_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
     #: Shows the tab's link after a value change, at most every ADDRESS_PERIOD_S.
@@ -177,6 +184,9 @@ class LabServer:
             server's own threads (slower for every live arm: see :mod:`lab.server.report`).
         allowed_origins: Web origins besides the lab's own that may open it, e.g. a proxy's
             ``https://lab.example.edu`` (see :mod:`lab.server.origin`).
+        token: A secret every request must show (see :mod:`lab.server.access_token`); None
+            for none. :attr:`url` carries it.
+        max_sessions: Tabs with a live arm at once; the next one is told the lab is full.
     """
 
     def __init__(
@@ -188,7 +198,13 @@ class LabServer:
         frame_rate_hz: float = FRAME_RATE_HZ,
         render_processes: int = 1,
         allowed_origins: Sequence[str] = (),
+        token: str | None = None,
+        max_sessions: int = DEFAULT_MAX_SESSIONS,
     ) -> None:
+        if not (isinstance(max_sessions, int) and max_sessions >= 1):
+            raise LabError(f"max_sessions={max_sessions!r}: at least 1 tab must fit")
+        if token is not None:
+            check_token(token)
         if default_lesson not in lessons:
             raise LabError(f"unknown lesson {default_lesson!r}; available: {', '.join(lessons)}")
         if not 0 <= port <= 65535:
@@ -202,6 +218,7 @@ class LabServer:
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self.lessons = lessons
         self.default_lesson = default_lesson
+        self.max_sessions = max_sessions
         self.frame_rate_hz = frame_rate_hz
         self._models: dict[str, mujoco.MjModel] = {}
         self._models_lock = threading.Lock()
@@ -220,7 +237,10 @@ class LabServer:
             if port != 0 and self.viser.get_port() != port:
                 raise LabError(f"port {port} on {host} is busy; choose another port with --port")
             self.origin_policy = OriginPolicy.for_server(host, self.viser.get_port(), origins)
-            guards.install(self.viser, self.origin_policy, {ROUTE: self.page_links.answer})
+            self.token = None if token is None else AccessToken(token, self.viser.get_port())
+            guards.install(
+                self.viser, self.origin_policy, {ROUTE: self.page_links.answer}, self.token
+            )
         except LabError:
             self.viser.stop()
             self.executor.shutdown(wait=False, cancel_futures=True)
@@ -246,7 +266,8 @@ class LabServer:
     def url(self) -> str:
         """Where to open the lab on this machine (a server on every interface: loopback)."""
         host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
-        return f"http://{authority(host, self.port)}"
+        url = f"http://{authority(host, self.port)}"
+        return url if self.token is None else f"{url}/?{self.token.query()}"
 
     @property
     def sessions(self) -> dict[int, LessonSession]:
@@ -278,6 +299,9 @@ class LabServer:
             if tab.departed or self._stopping:
                 self._forget(client.client_id)
                 return
+        if not self._admit(tab):
+            _show_full(client, self.max_sessions)
+            return
         link = self._page_link(client)  # the tab's lock is free meanwhile: it may depart
         with tab.lock:
             if tab.departed or self._stopping:
@@ -287,6 +311,14 @@ class LabServer:
             tab.frame = TabFrame(client, titles, link.lesson, lambda: self._switch(client))
             tab.link_updates = Coalesced(lambda: self._show_link(tab))
             self._open(tab, client, link)
+
+    def _admit(self, tab: _Tab) -> bool:
+        """Give ``tab`` one of the ``max_sessions`` places, if one is free."""
+        with self._lock:
+            if sum(other.admitted for other in self._tabs.values()) >= self.max_sessions:
+                return False
+            tab.admitted = True
+            return True
 
     def _page_link(self, client: viser.ClientHandle) -> Link:
         """What the tab's page address asks for (a browser's: others have none to tell)."""
@@ -355,6 +387,8 @@ class LabServer:
             if session is None or frame is None:
                 return
             query = link_query(session.lesson, session.params)
+            if self.token is not None:  # the link reopens the lab even without its cookie
+                query = f"{query}&{self.token.query()}"
             try:
                 frame.show_link(query)
                 run_script(frame.client, replace_url_script(query))
@@ -499,6 +533,19 @@ class LabServer:
         self._supervisor.join(1.0)
 
 
+def _show_full(client: viser.ClientHandle, max_sessions: int) -> None:
+    """What a tab beyond ``max_sessions`` sees instead of a lesson."""
+    try:
+        client.gui.add_markdown(
+            f"## The lab is full ({max_sessions} sessions)\n\n"
+            "Every place of this lab has a live arm in another tab. Close one of them, or "
+            "reload this page in a minute."
+        )
+    except Exception:  # the tab has gone already
+        LOGGER.debug("could not tell tab %s the lab is full", client.client_id)
+    LOGGER.warning("tab %s refused: the lab is full (%d sessions)", client.client_id, max_sessions)
+
+
 def _take_session(tab: _Tab) -> LessonSession | None:
     """The tab's session, taken away (a tab whose session is still being built is left to
     close it itself: it sees the server stopping)."""
@@ -534,8 +581,11 @@ def serve(
     host: str = "127.0.0.1",
     port: int = 8080,
     allowed_origins: Sequence[str] = (),
+    token: str | None = None,
+    max_sessions: int = DEFAULT_MAX_SESSIONS,
 ) -> None:
-    """Run the lab until Ctrl-C or SIGTERM (``robot-lab serve``)."""
+    """Run the lab until Ctrl-C or SIGTERM (``robot-lab serve``). A lab on a non-loopback
+    address always has a token (``token``, or a fresh one), and prints the link with it."""
     from lessons import DEFAULT_LESSON, LESSONS, get_lesson
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -547,24 +597,34 @@ def serve(
     warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
     name = lesson_name or DEFAULT_LESSON
     get_lesson(name)  # an unknown lesson is a clear error before anything starts
+    if token is None and not is_loopback(host):
+        token = new_token()
     print("Robot Control Lab: starting…", flush=True)
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     server: LabServer | None = None
     try:  # from the start: a Ctrl-C while the server starts up must stop it cleanly too
         with _viser_banner_hidden():
-            server = LabServer(LESSONS, name, host=host, port=port, allowed_origins=allowed_origins)
+            server = LabServer(
+                LESSONS,
+                name,
+                host=host,
+                port=port,
+                allowed_origins=allowed_origins,
+                token=token,
+                max_sessions=max_sessions,
+            )
+        suffix = "" if server.token is None else f"/?{server.token.query()}"
         if not is_loopback(host):
             print(
-                f"WARNING: listening on {authority(host, server.port)}: anyone who can reach this "
-                "machine on the network can connect and drive the lab. There is no "
-                "authentication.",
+                f"Robot Control Lab: listening on {authority(host, server.port)} for the "
+                "network: only a link with the token opens it (keep it to your class).",
                 file=sys.stderr,
                 flush=True,
             )
         if host in LOCAL_NAME_OF_WILDCARD:
             print(
                 f"Robot Control Lab: from other machines: http://<this machine's address>:"
-                f"{server.port}",
+                f"{server.port}{suffix}",
                 flush=True,
             )
         print(

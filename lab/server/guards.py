@@ -11,9 +11,11 @@ than run unguarded — and tests/test_server.py exercises each over a real socke
    session being built) dies of ``RuntimeError: deque mutated during iteration``, and the
    waiter it resolves is resolved off its loop. Each buffer's event is replaced by one whose
    ``set()`` from another thread is handed to the loop (viser also schedules one there).
-2. **Host and Origin** (the websockets server's ``process_request`` hook, which viser uses to
-   serve its page): every HTTP request and websocket handshake is checked first by an
-   :class:`~lab.server.origin.OriginPolicy`; a refusal is a 403 and one log line.
+2. **Host, Origin and token** (the websockets server's ``process_request`` hook, which viser
+   uses to serve its page): every HTTP request and websocket handshake is checked first by an
+   :class:`~lab.server.origin.OriginPolicy` and, on a lab with a token, for the token
+   (:mod:`lab.server.access_token`); a refusal is a 403 and one log line. A page opened with
+   the token gets its cookie.
 3. **The lab's own HTTP routes**: a request whose path ends in one of ``routes`` (after the
    Host and Origin checks) is answered by its handler, with the request's query, on viser's
    loop (:mod:`lab.server.page_link`: a tab reporting its page's address).
@@ -33,9 +35,10 @@ from typing import Any
 
 import viser
 from websockets.asyncio.server import Server, ServerConnection
-from websockets.http11 import Request
+from websockets.http11 import Request, Response
 
 from lab.errors import LabError
+from lab.server.access_token import AccessToken, token_refusal
 from lab.server.inbound import Widget, frame_refusal, shown
 from lab.server.origin import OriginPolicy
 
@@ -82,11 +85,14 @@ class LoopSafeEvent(asyncio.Event):
 
 
 def install(
-    server: viser.ViserServer, policy: OriginPolicy, routes: Mapping[str, Route] | None = None
+    server: viser.ViserServer,
+    policy: OriginPolicy,
+    routes: Mapping[str, Route] | None = None,
+    token: AccessToken | None = None,
 ) -> None:
     """Install the guards on a freshly started ``server``, and the lab's ``routes`` (path →
     handler; a path matches the end of a request's path, so a proxy may serve the lab under a
-    prefix).
+    prefix). With ``token``, every request must show it.
 
     Raises:
         LabError: if this viser does not have the internals the guards need.
@@ -97,7 +103,7 @@ def install(
         raise LabError("the viser server has no event loop; cannot install the lab's guards")
     websock.on_client_connect(_make_client_buffer_safe)
     future = asyncio.run_coroutine_threadsafe(
-        _install_on_loop(server, policy, dict(routes or {})), loop
+        _install_on_loop(server, policy, dict(routes or {}), token), loop
     )
     try:
         future.result(INSTALL_TIMEOUT_S)
@@ -108,7 +114,10 @@ def install(
 
 
 async def _install_on_loop(
-    server: viser.ViserServer, policy: OriginPolicy, routes: dict[str, Route]
+    server: viser.ViserServer,
+    policy: OriginPolicy,
+    routes: dict[str, Route],
+    token: AccessToken | None,
 ) -> None:
     """On viser's loop, so that no handshake or wake-up interleaves with the swap."""
     websockets_server = _websockets_server()
@@ -116,19 +125,24 @@ async def _install_on_loop(
     widget_lookup = _WidgetLookup(server)
 
     def process_request(connection: ServerConnection, request: Request) -> Any:
+        path, _, query = request.path.partition("?")
         refusal = _request_refusal(policy, request)
+        if refusal is None and token is not None:
+            refusal = token_refusal(token, query, request.headers.get_all("Cookie"))
         if refusal is not None:
             kind = "websocket" if _is_upgrade(request) else "HTTP"
-            LOGGER.warning("refused a %s request for %s: %s", kind, shown(request.path), refusal)
+            LOGGER.warning("refused a %s request for %s: %s", kind, shown(path), refusal)
             return connection.respond(http.HTTPStatus.FORBIDDEN, f"Forbidden: {refusal}\n")
         if _is_upgrade(request):
             _guard_frames(connection, widget_lookup)
-        else:
-            path, _, query = request.path.partition("?")
-            for route, handler in routes.items():
-                if path.endswith(f"/{route}"):
-                    return connection.respond(handler(query), "")
-        return None if original is None else original(connection, request)
+            return None if original is None else original(connection, request)
+        for route, handler in routes.items():
+            if path.endswith(f"/{route}"):
+                return connection.respond(handler(query), "")
+        response = None if original is None else original(connection, request)
+        if isinstance(response, Response) and token is not None and token.in_query(query):
+            response.headers["Set-Cookie"] = token.set_cookie()
+        return response
 
     websockets_server.process_request = process_request
     _make_buffer_safe(server._websock_server._broadcast_buffer)
