@@ -4,6 +4,7 @@ acceleration."""
 from __future__ import annotations
 
 import bisect
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -66,6 +67,7 @@ class JointSpline:
         self._first, self._last = q[0], q[-1]
         self._zero = np.zeros(q.shape[1])
         self._zero.flags.writeable = False
+        self._last_t, self._last_where = math.nan, (-1, 0.0)
 
     @property
     def n_joints(self) -> int:
@@ -74,13 +76,18 @@ class JointSpline:
     def _where(self, t_s: float) -> tuple[int, float]:
         """The interval k holding t and s = (t − t_k)/h in [0, 1]; k = −1 before the first knot,
         N after the last."""
+        if t_s == self._last_t:  # a controller asks for q, q̇ and q̈ at one instant
+            return self._last_where
         times = self._times
         if t_s < times[0]:
-            return -1, 0.0
-        if t_s > times[-1]:
-            return len(times) - 1, 0.0
-        k = min(bisect.bisect_right(times, t_s) - 1, len(self._h) - 1)
-        return k, (t_s - times[k]) / self._h[k]
+            where = (-1, 0.0)
+        elif t_s > times[-1]:
+            where = (len(times) - 1, 0.0)
+        else:
+            k = min(bisect.bisect_right(times, t_s) - 1, len(self._h) - 1)
+            where = (k, (t_s - times[k]) / self._h[k])
+        self._last_t, self._last_where = t_s, where
+        return where
 
     def position_rad(self, t_s: float) -> np.ndarray:
         """q(t) [rad], shape (n,)."""
