@@ -22,7 +22,7 @@ from lab.lesson import Challenge, Lesson, LessonRun, joint_step_keys
 from lab.parameters import slider
 from lab.plots.pole_map import rounded_view
 from lab.plots.render import BlittedFigure, figure_state
-from lab.plots.step_response import settled_note, settling_text
+from lab.plots.step_response import settled_note, settling_text, value_text
 from lab.pushes import JointPush
 from lab.results import flattened
 from lab.sim.disturbances import Push
@@ -457,7 +457,7 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
     panels.angle_axes.set_ylim(*angles)
     step = (
         f"shoulder step: settling {settling_text(metrics.step, '.3f')}, overshoot "
-        f"{metrics.step.overshoot_pct:.1f} %{settled_note(metrics.step)}"
+        f"{value_text(metrics.step.overshoot_pct, '.1f', '%')}{settled_note(metrics.step)}"
     )
     report.angle_title.set_text(step_title(step, run))
     torques = show_torque(panels, trace, params.torque_limit_nm)

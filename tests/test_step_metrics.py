@@ -267,3 +267,11 @@ def test_undamped_oscillation_zero_step_and_not_measured_are_not_settled() -> No
     flat = np.linspace(0.0, 2.0, 201)
     assert not step_metrics(flat, np.full_like(flat, 0.4), 0.5).settled, "no step, nothing settled"
     assert not StepMetrics.not_measured().settled, "a run not measured has not settled"
+
+
+def test_a_value_not_measured_reads_as_a_dash_not_nan() -> None:
+    from lab.plots.step_response import value_text
+
+    assert value_text(12.345, ".1f", "%") == "12.3 %"
+    assert value_text(float("nan"), ".1f", "%") == "—"
+    assert value_text(-0.00012, "+.4f", "rad") == "-0.0001 rad"

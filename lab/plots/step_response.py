@@ -246,6 +246,11 @@ def settling_text(metrics: StepMetrics, spec: str = ".3g") -> str:
     return f"{metrics.settling_time_s:{spec}} s" if metrics.settled else NOT_REACHED
 
 
+def value_text(value: float, spec: str, unit: str) -> str:
+    """A measured value with its unit ("12.5 %"), or "—" if it was not measured (NaN)."""
+    return f"{value:{spec}} {unit}" if math.isfinite(value) else "—"
+
+
 def settled_note(metrics: StepMetrics) -> str:
     """Put after a value read from the run's end (the steady-state error): "  (not settled)"
     if the run had not settled, else nothing."""

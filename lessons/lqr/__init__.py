@@ -115,7 +115,7 @@ from lab.linearization import LinearModel
 from lab.parameters import slider
 from lab.plots.pole_map import rounded_view
 from lab.plots.render import BlittedFigure, figure_state
-from lab.plots.step_response import settled_note, settling_text
+from lab.plots.step_response import settled_note, settling_text, value_text
 from lab.results import flattened
 from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
@@ -604,7 +604,8 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     panels.angle_axes.set_ylim(*angles)
     step = (
         f"settling {settling_text(metrics.step, '.3f')}, overshoot "
-        f"{metrics.step.overshoot_pct:.1f} %, error {metrics.step.steady_state_error:+.4f} rad"
+        f"{value_text(metrics.step.overshoot_pct, '.1f', '%')}, error "
+        f"{value_text(metrics.step.steady_state_error, '+.4f', 'rad')}"
         f"{settled_note(metrics.step)}"
     )
     report.angle_title.set_text(step_title(step, run))
