@@ -17,6 +17,7 @@ import pytest
 
 from lab.lesson import STEP_METRIC_KEYS, LessonRun, run_lesson
 from lab.plots import new_figure, save_figure
+from lab.plots.render import figure_to_rgb
 from lab.pushes import SitePush
 from lab.results import to_json
 from lab.sim.assets import load_model
@@ -274,7 +275,17 @@ def test_on_a_very_stiff_wall_light_admittance_diverges_and_is_reported(
     assert not any(c.passed for c in lesson_run.challenges)
     figure = new_figure()
     LESSON.draw_report(figure, lesson_run)
-    assert "DIVERGED" in figure.get_suptitle()
+    banners = [text for text in figure.texts if text.get_text().startswith("DIVERGED at")]
+    assert len(banners) == 1, "the run's divergence is written on the report"
+    figure_to_rgb(figure)  # lay it out
+    renderer = figure.canvas.get_renderer()
+    banner = banners[0].get_window_extent(renderer)
+    titles = [axes._left_title for axes in figure.axes[:3]]  # the panels' titles (loc="left")
+    assert all(title.get_text() for title in titles)
+    for title in titles:
+        assert not banner.overlaps(title.get_window_extent(renderer)), (
+            f"the banner covers {title.get_text()!r}"
+        )
 
 
 def test_with_joint_friction_impedance_tracks_worse_than_admittance() -> None:

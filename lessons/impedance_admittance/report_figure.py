@@ -77,7 +77,18 @@ def _build(
     stiffness = ForceDisplacementPlot(stiffness_axes)
     force = ContactForcePlot(force_axes)
     table = TextTable(figure.add_subplot(grid[1, :]), header, n_rows, column_widths=widths)
-    suptitle = figure.suptitle("", fontsize=8, color="#d62728")
+    # A diverged run's banner, over the middle of the plots (the figure's top holds the three
+    # panels' titles): boxed, so that it reads over the curves it covers.
+    suptitle = figure.text(
+        0.5,
+        0.78,
+        "",
+        ha="center",
+        va="center",
+        fontsize=9,
+        color="#d62728",
+        bbox={"facecolor": "white", "alpha": 0.92, "edgecolor": "#d62728", "boxstyle": "round"},
+    )
     changing = [
         *tracking.changing,
         *stiffness.changing,
