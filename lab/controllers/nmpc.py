@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from lab.controllers.base import Command, Observation, Signal
+from lab.controllers.base import Command, Observation, Signal, SignalValue
 from lab.errors import LabError
 
 FloatArray = NDArray[np.float64]
@@ -173,7 +173,8 @@ class SwingUpProblem:
         self.weights = weights if weights is not None else SwingUpWeights()
         #: ``f(x, τ) -> ẋ`` (see :func:`pendulum_dynamics`).
         self.dynamics = pendulum_dynamics(parameters)
-        self._solver = self._build(max_iterations)
+        #: The CasADi ``nlpsol`` (IPOPT) that :meth:`solve` calls.
+        self.solver = self._build(max_iterations)
         n = horizon_steps
         self._lbx = np.concatenate([np.full(2 * (n + 1), -np.inf), np.full(n, -torque_limit_nm)])
         self._ubx = np.concatenate([np.full(2 * (n + 1), np.inf), np.full(n, torque_limit_nm)])
@@ -184,7 +185,7 @@ class SwingUpProblem:
         states = casadi.SX.sym("X", 2, n + 1)
         inputs = casadi.SX.sym("U", n)
         x0 = casadi.SX.sym("x0", 2)
-        cost = 0
+        cost: Any = 0
         gaps = [states[:, 0] - x0]
         for k in range(n):
             q, qd = states[0, k], states[1, k]
@@ -193,13 +194,13 @@ class SwingUpProblem:
         cost += w.terminal_angle * (1 + casadi.cos(states[0, n])) + w.terminal_velocity * (
             states[1, n] ** 2
         )
-        nlp = {
+        nlp: dict[str, Any] = {
             "x": casadi.vertcat(casadi.vec(states), inputs),
             "p": x0,
             "f": cost,
             "g": casadi.vertcat(*gaps),
         }
-        options = {
+        options: dict[str, Any] = {
             "ipopt.print_level": 0,
             "ipopt.max_iter": max_iterations,
             "ipopt.sb": "yes",
@@ -217,8 +218,8 @@ class SwingUpProblem:
         start = time.perf_counter()
         guess = np.concatenate([guess_x.reshape(-1), guess_tau])
         try:
-            found = self._solver(x0=guess, p=x0, lbx=self._lbx, ubx=self._ubx, lbg=0.0, ubg=0.0)
-            stats = self._solver.stats()
+            found = self.solver(x0=guess, p=x0, lbx=self._lbx, ubx=self._ubx, lbg=0.0, ubg=0.0)
+            stats = self.solver.stats()
             z = np.asarray(found["x"], dtype=float).ravel()
             success, status = bool(stats["success"]), str(stats["return_status"])
             iterations = int(stats.get("iter_count", 0))
@@ -263,7 +264,8 @@ class SwingUpMpc:
     Signals (recorded every call): ``solved`` (1 on a call that solved), ``solve_time_s`` (that
     solve's wall time, 0 on other calls), ``fallback`` (1 on a solve that failed and fell back),
     ``iterations`` (IPOPT's, 0 on other calls), ``predicted_q`` (the current plan's angles at
-    its N + 1 nodes [rad], spaced h, from the solve's instant).
+    its N + 1 nodes [rad], spaced h from the instant of the solve that made it: after a
+    fallback, the last successful one).
 
     Args:
         problem: The NLP. dt_s: The call period [s]. solve_every: Calls per MPC period.
@@ -303,7 +305,7 @@ class SwingUpMpc:
         plan = self._plan
         predicted = plan.x[:, 0] if plan is not None else np.zeros(self.problem.horizon_steps + 1)
         tau = self._tau_held
-        signals = {
+        signals: dict[str, SignalValue] = {
             "solved": 1.0 if solved else 0.0,
             "solve_time_s": record[0],
             "fallback": record[1],

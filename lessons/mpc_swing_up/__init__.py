@@ -77,8 +77,8 @@ from lab.controllers.nmpc import SwingUpMpc, SwingUpProblem, pendulum_parameters
 from lab.lesson import Challenge, Lesson, joint_step_keys
 from lab.parameters import slider
 from lab.results import flattened
-from lab.sim.reference import StepReference
 from lab.sim.assets import load_model
+from lab.sim.reference import StepReference
 from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
 from lessons.mpc_swing_up.analysis import (
     SolveTimes,
