@@ -1,9 +1,9 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 7; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 7, 9; comma-separated)
 
-6 and 7 are the soak and load runs (``soak.py``).
+6 and 7 are the soak and load runs (``soak.py``); 9 is the swing-up NMPC's solve time per step.
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -725,6 +725,54 @@ def bench_scene(
         )
 
 
+# -- benchmark 9: the swing-up NMPC's solve time per step -------------------------------------
+
+#: (torque limit [N·m], horizon steps) of the swing-up runs timed; 20 Hz, the lesson's 6 s.
+SWING_UP_CASES = ((2.5, 20.0), (2.5, 40.0), (1.5, 60.0), (2.5, 100.0))
+
+
+def bench_swing_up(summary: Summary, rounds: int = 3) -> None:
+    """``mpc_swing_up``: each IPOPT solve's wall time against the MPC period (the simulation
+    waits for a late one), and the run's real-time factor, per horizon."""
+    import dataclasses
+
+    from lab.lesson import run_lesson
+    from lessons.mpc_swing_up import LESSON
+
+    section(f"9. Swing-up NMPC (CasADi/IPOPT): solve time per step ({rounds} runs each)")
+    model = LESSON.load_model()
+    for limit_nm, steps in SWING_UP_CASES:
+        params = dataclasses.replace(
+            LESSON.default_params(), torque_limit_nm=limit_nm, horizon_steps=steps
+        )
+        times_ms: list[float] = []
+        rtf: list[float] = []
+        outcome = ""
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            run = run_lesson(LESSON, params, model=model)
+            rtf.append(LESSON.duration_s / (time.perf_counter() - t0))
+            trace = run.result.trace
+            solved = trace.signals["solved"][:, 0] > 0
+            times_ms += (1000 * trace.signals["solve_time_s"][solved, 0]).tolist()
+            outcome = run.metrics.message
+        period_ms = run.metrics.solve.period_ms
+        p99 = pct(times_ms, 99)
+        overruns = sum(t > period_ms for t in times_ms)
+        print(
+            f"  τ_max {limit_nm:g} N·m, N = {steps:.0f}: solve median {med(times_ms):.1f} ms, "
+            f"p99 {p99:.1f} ms, max {max(times_ms):.1f} ms vs period {period_ms:g} ms "
+            f"({overruns}/{len(times_ms)} overran); RTF {med(rtf):.1f}×; {outcome}"
+        )
+        summary.add(
+            f"9. swing-up solve, τ_max {limit_nm:g}, N = {steps:.0f}",
+            f"{med(times_ms):.1f} ms",
+            f"p99 {p99:.1f} / max {max(times_ms):.1f} ms",
+            f"p99 < period {period_ms:g} ms",
+            p99 < period_ms,
+        )
+
+
 def main() -> int:
     from soak import bench_load, bench_soak
 
@@ -732,7 +780,7 @@ def main() -> int:
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4,5,6,7", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4,5,6,7,9", help="which benchmarks, e.g. 1,3")
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
@@ -753,6 +801,7 @@ def main() -> int:
         ("5", bench_lesson_latency),
         ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
         ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
+        ("9", bench_swing_up),
     ]
     for key, bench in steps:
         if key not in chosen:
