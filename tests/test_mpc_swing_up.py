@@ -28,10 +28,13 @@ from lessons.mpc_swing_up import (
 )
 from lessons.mpc_swing_up.analysis import UPRIGHT_TOLERANCE_RAD, distance_from_upright_rad
 
-#: The narrative's figures: the defaults go up after one swing in about 2 s.
+#: The narrative's figures: the defaults go up after one swing in about 2 s, 2 N·m needs two
+#: swings, 1.5 N·m needs a 60-step horizon and then three.
 DEFAULT_SWINGS = 1
 DEFAULT_UPRIGHT_WITHIN_S = (1.5, 2.5)
+LOWER_LIMIT_NM, LOWER_LIMIT_SWINGS = 2.0, 2
 LOW_LIMIT_NM = 1.5
+LONG_HORIZON_SWINGS = 3
 LONG_HORIZON_STEPS = 60.0
 ABOVE_GRAVITY_NM = 6.0
 
@@ -142,12 +145,24 @@ def test_a_limit_below_what_the_horizon_can_do_fails_with_a_clear_message(
     assert summary["reached_upright"] is False and summary["time_to_upright_s"] is None
 
 
+def test_a_lower_limit_on_the_same_horizon_needs_more_swings(
+    default_run: LessonRun[Params, Metrics],
+) -> None:
+    lower = run_lesson(LESSON, Params(torque_limit_nm=LOWER_LIMIT_NM), duration_s=4.0).metrics
+    assert lower.reached_upright, lower.message
+    assert lower.swings == LOWER_LIMIT_SWINGS > default_run.metrics.swings, (
+        f"τ_max {LOWER_LIMIT_NM} N·m: {lower.swings} swings; "
+        f"{Params().torque_limit_nm} N·m: {default_run.metrics.swings}"
+    )
+    assert lower.time_to_upright_s > default_run.metrics.time_to_upright_s
+
+
 def test_a_longer_horizon_swings_the_weaker_motor_up_with_more_swings(
     default_run: LessonRun[Params, Metrics], long_horizon_run: LessonRun[Params, Metrics]
 ) -> None:
     weak = long_horizon_run.metrics
     assert weak.reached_upright, weak.message
-    assert weak.swings > default_run.metrics.swings, (
+    assert weak.swings == LONG_HORIZON_SWINGS > default_run.metrics.swings, (
         f"τ_max {LOW_LIMIT_NM} N·m: {weak.swings} swings; default: {default_run.metrics.swings}"
     )
     assert weak.time_to_upright_s > default_run.metrics.time_to_upright_s
@@ -175,6 +190,24 @@ def test_new_parameters_give_the_live_simulation_a_new_nmpc_and_limit() -> None:
     assert controller.problem.torque_limit_nm == 1.0 and simulation.config.torque_limit_nm == 1.0
     simulation.run(0.2)
     assert np.max(np.abs(simulation.recorder.trace().tau[-200:, 0])) <= 1.0 + 1e-9
+
+
+def test_a_solver_that_fails_inside_the_lesson_falls_back_and_the_run_reports_it() -> None:
+    params = Params()
+    simulation = build_simulation(LESSON.load_model(), params)
+    controller = simulation.controller
+    assert isinstance(controller, SwingUpMpc)
+
+    def broken(**_: object) -> None:
+        raise RuntimeError("injected")
+
+    controller.problem.solver = broken  # type: ignore[assignment]
+    result = simulation.run(0.5)
+    metrics = LESSON.measure(params, result)
+    assert not result.diverged
+    assert metrics.solve.fallbacks == metrics.solve.solves == 10
+    assert metrics.message.endswith("; 10 solve(s) failed and fell back")
+    assert np.all(result.trace.tau[:, 0] == 0.0), "with no plan, the fallback is zero torque"
 
 
 def _cli(*arguments: str) -> tuple[int, str, str]:

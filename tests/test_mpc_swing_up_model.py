@@ -141,6 +141,16 @@ def test_a_solution_keeps_the_torque_limit_and_its_nodes_follow_the_dynamics(
         assert np.allclose(solution.x[k + 1], exact, atol=1e-4), f"node {k + 1}"
 
 
+def test_ipopt_prints_nothing_while_it_solves(
+    parameters: PendulumParameters, capfd: pytest.CaptureFixture[str]
+) -> None:
+    quiet = SwingUpProblem(parameters, 2.5, 10, PERIOD_S)
+    x0 = np.array([0.2, 0.0])
+    assert quiet.solve(x0, *initial_guess(x0, 10)).success
+    out, err = capfd.readouterr()
+    assert out == "" and err == "", f"IPOPT printed: {out[:200]!r} {err[:200]!r}"
+
+
 def test_the_warm_start_from_the_shifted_plan_needs_fewer_iterations_than_a_cold_start(
     problem: SwingUpProblem,
 ) -> None:

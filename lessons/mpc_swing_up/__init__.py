@@ -47,14 +47,16 @@ raises) falls back to the previous plan's next torque (zero if it has none) and 
 
 ## What to try
 1. Run the defaults: one swing back, then up in about 2 s with τ_max = 2.5 N·m.
-2. Lower the torque limit to 1.5 N·m: the 2 s horizon no longer sees a way up and the
-   controller gets stuck pushing against gravity. The dotted predictions show why: every plan
-   starts with the same push and swings later, and the next solve puts the swing off again.
-   Lengthen the horizon to 60 steps (3 s): it swings up, now with more swings.
-3. Raise the torque limit above m g l = 4.9 N·m: the link goes straight up, no swing.
-4. Shorten the horizon step by step and watch where the swing-up fails; watch the solve time
-   grow with the horizon, against the period (the dashed line).
-5. Raise the MPC rate: the period shrinks while the solves do not, so they start to overrun.
+2. Lower the torque limit to 2 N·m: two swings, and upright later.
+3. Lower it to 1.5 N·m: the 2 s horizon no longer sees a way up and the controller gets stuck
+   pushing against gravity. The dotted predictions show why: every plan starts with the same
+   push and swings later, and the next solve puts the swing off again. Lengthen the horizon
+   to 60 steps (3 s): it swings up, with three swings.
+4. Raise the torque limit above m g l = 4.9 N·m: the link goes straight up, no swing.
+5. Shorten the horizon step by step and find where the swing-up fails; lengthen it and watch
+   the solve times against the period (the dashed line).
+6. Raise the MPC rate: the period shrinks (20 ms at 50 Hz) and the same N looks less far
+   ahead; watch the solves against the shorter period.
 
 ## Libraries
 CasADi builds the problem symbolically (exact derivatives by automatic differentiation) and
