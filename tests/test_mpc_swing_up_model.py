@@ -183,7 +183,7 @@ def test_an_injected_solver_exception_falls_back_to_the_previous_plan_and_is_cou
     problem = SwingUpProblem(parameters, 2.5, 20, PERIOD_S)
     controller = SwingUpMpc(problem, 0.001, 50)
     first = controller.compute(_observation(0.0, 0.1))
-    plan = controller._plan
+    plan = controller.plan
     assert plan is not None and controller.fallbacks == 0
 
     def broken(**_: object) -> None:

@@ -295,6 +295,11 @@ class SwingUpMpc:
         self.fallbacks = 0
         self.last_status = ""
 
+    @property
+    def plan(self) -> SwingUpSolution | None:
+        """The last successful solve's plan (None before the first)."""
+        return self._plan
+
     def compute(self, observation: Observation) -> Command:
         solved = self._calls % self.solve_every == 0
         self._calls += 1
