@@ -37,7 +37,7 @@ def scripts(tab: ProtocolClient) -> list[str]:
 def token_of(tab: ProtocolClient) -> str:
     """The token in the script that asks the "page" for its address."""
     message = tab.wait_for(
-        lambda m: m.get("type") == "RunJavascriptMessage" and "fetch(" in m["source"]
+        lambda m: m.get("type") == "RunJavascriptMessage" and "robot-lab/link" in m["source"]
     )
     match = re.search(r'token: "([^"]+)"', message["source"])
     assert match is not None, message["source"]
@@ -105,7 +105,7 @@ def test_a_script_without_origin_is_not_asked_and_opens_the_default_lesson_at_on
         session = only_session(lab)
         assert session.lesson.name == "pid_terms"
         assert session.params == LESSONS["pid_terms"].default_params()
-        assert not any("fetch(" in source for source in scripts(tab))
+        assert not any("robot-lab/link" in source for source in scripts(tab)), "not asked"
 
 
 def test_an_address_that_comes_late_opens_its_lesson_when_it_comes(lab, monkeypatch) -> None:

@@ -42,6 +42,7 @@ import viser
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lab.links import Link, link_query, read_link
+from lab.parameters import params_as_dict
 from lab.server import guards
 from lab.server.access_token import AccessToken, check_token, new_token
 from lab.server.frame import TabFrame
@@ -57,6 +58,8 @@ from lab.server.page_link import (
 )
 from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
+from lab.server.visibility import RELEASE_AFTER_S, VisibilityReports
+from lab.server.visibility import ROUTE as VISIBILITY_ROUTE
 from lab.sim.mujoco_logging import quiet_mujoco_logging
 
 LOGGER = logging.getLogger("lab.server")
@@ -162,6 +165,10 @@ class _Tab:
     restarts_s: list[float] = dataclasses.field(default_factory=list)
     #: Whether the tab holds one of the lab's ``max_sessions`` places.
     admitted: bool = False
+    #: Runs out when the tab has been hidden for ``release_hidden_after_s``.
+    hidden_timer: threading.Timer | None = None
+    #: The lesson and values of a session given back while the tab was hidden.
+    kept: Link | None = None
     #: Held while the tab's link is read and sent (the newest values are sent last).
     link_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
     #: Shows the tab's link after a value change, at most every ADDRESS_PERIOD_S.
@@ -187,6 +194,9 @@ class LabServer:
         token: A secret every request must show (see :mod:`lab.server.access_token`); None
             for none. :attr:`url` carries it.
         max_sessions: Tabs with a live arm at once; the next one is told the lab is full.
+        release_hidden_after_s: A browser tab hidden this long gives its live arm back (its
+            session closes); shown again, it restarts with its values (see
+            :mod:`lab.server.visibility`).
     """
 
     def __init__(
@@ -200,7 +210,10 @@ class LabServer:
         allowed_origins: Sequence[str] = (),
         token: str | None = None,
         max_sessions: int = DEFAULT_MAX_SESSIONS,
+        release_hidden_after_s: float = RELEASE_AFTER_S,
     ) -> None:
+        if not release_hidden_after_s > 0:
+            raise LabError(f"release_hidden_after_s={release_hidden_after_s!r} must be > 0 s")
         if not (isinstance(max_sessions, int) and max_sessions >= 1):
             raise LabError(f"max_sessions={max_sessions!r}: at least 1 tab must fit")
         if token is not None:
@@ -219,6 +232,7 @@ class LabServer:
         self.lessons = lessons
         self.default_lesson = default_lesson
         self.max_sessions = max_sessions
+        self.release_hidden_after_s = release_hidden_after_s
         self.frame_rate_hz = frame_rate_hz
         self._models: dict[str, mujoco.MjModel] = {}
         self._models_lock = threading.Lock()
@@ -231,6 +245,7 @@ class LabServer:
         )
         self.progress_queues = ProgressQueues(cross_process=render_processes > 0)
         self.page_links = PageLinks(self._open_late_link)
+        self.visibility = VisibilityReports(self._on_visibility)
         self.viser = _LabViserServer(host=host, port=port, verbose=False)
         self.host = host
         try:
@@ -239,7 +254,10 @@ class LabServer:
             self.origin_policy = OriginPolicy.for_server(host, self.viser.get_port(), origins)
             self.token = None if token is None else AccessToken(token, self.viser.get_port())
             guards.install(
-                self.viser, self.origin_policy, {ROUTE: self.page_links.answer}, self.token
+                self.viser,
+                self.origin_policy,
+                {ROUTE: self.page_links.answer, VISIBILITY_ROUTE: self.visibility.answer},
+                self.token,
             )
         except LabError:
             self.viser.stop()
@@ -302,6 +320,9 @@ class LabServer:
         if not self._admit(tab):
             _show_full(client, self.max_sessions)
             return
+        # Before anything of the lesson: the page listens before it shows the lesson. (A script
+        # never reports; it is simply never released.)
+        self.visibility.watch(client)
         link = self._page_link(client)  # the tab's lock is free meanwhile: it may depart
         with tab.lock:
             if tab.departed or self._stopping:
@@ -311,6 +332,77 @@ class LabServer:
             tab.frame = TabFrame(client, titles, link.lesson, lambda: self._switch(client))
             tab.link_updates = Coalesced(lambda: self._show_link(tab))
             self._open(tab, client, link)
+
+    # -- a hidden tab gives its arm back (see lab.server.visibility) ------------------------------
+
+    def _on_visibility(self, client_id: int, hidden: bool) -> None:
+        """A tab's page was hidden or shown (a thread of its own)."""
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None:
+            return
+        with tab.lock:
+            if tab.hidden_timer is not None:
+                tab.hidden_timer.cancel()
+                tab.hidden_timer = None
+            if hidden and tab.session is not None:
+                tab.hidden_timer = threading.Timer(
+                    self.release_hidden_after_s, self._release, (client_id,)
+                )
+                tab.hidden_timer.daemon = True
+                tab.hidden_timer.start()
+        if not hidden:
+            self._restore(client_id)
+
+    def _release(self, client_id: int) -> None:
+        """The tab has been hidden for ``release_hidden_after_s``: close its session, keep its
+        lesson and values, free its place."""
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None:
+            return
+        with tab.lock:
+            tab.hidden_timer = None
+            session = tab.session
+            if session is None or tab.departed or self._stopping:
+                return
+            tab.session = None
+            tab.kept = Link(session.lesson.name, params_as_dict(session.params))
+            session.close(report_timeout_s=0.0)
+            session.release()
+            with self._lock:
+                tab.admitted = False
+            if tab.frame is not None:
+                tab.frame.status.content = (
+                    f"This tab was hidden for {self.release_hidden_after_s:g} s, so its arm was "
+                    "stopped to leave the machine to the others; it starts again, with your "
+                    "values, when the tab is shown."
+                )
+        LOGGER.info("tab %s hidden: its session was released", client_id)
+
+    def _restore(self, client_id: int) -> None:
+        """A released tab is shown again: its lesson starts anew with the values it had."""
+        with self._lock:
+            tab = self._tabs.get(client_id)
+        if tab is None or tab.frame is None:
+            return
+        with tab.lock:
+            if tab.kept is None or tab.session is not None or tab.departed or self._stopping:
+                return
+            if not self._admit(tab):
+                tab.frame.status.content = (
+                    f"The lab is full ({self.max_sessions} sessions) since this tab was hidden; "
+                    "reload the page in a minute."
+                )
+                return
+            link, tab.kept = tab.kept, None
+            self._open(tab, tab.frame.client, link)
+            if tab.session is not None:
+                tab.session.tab.controls.notify(
+                    "**Welcome back.** The arm was stopped while this tab was hidden; it started "
+                    "again with your values."
+                )
+        LOGGER.info("tab %s shown again: its session was restored", client_id)
 
     def _admit(self, tab: _Tab) -> bool:
         """Give ``tab`` one of the ``max_sessions`` places, if one is free."""
@@ -349,6 +441,10 @@ class LabServer:
             if tab.connected:
                 self._forget(client.client_id)
         self.page_links.forget(client.client_id)
+        self.visibility.forget(client.client_id)
+        with tab.lock:
+            if tab.hidden_timer is not None:
+                tab.hidden_timer.cancel()
         if tab.link_updates is not None:
             tab.link_updates.cancel()
         if tab.frame is not None:
@@ -426,6 +522,10 @@ class LabServer:
             current = None if tab.session is None else tab.session.lesson.name
             if tab.departed or self._stopping or lesson_name in (None, current):
                 return
+            if tab.kept is not None:  # released while hidden: it needs its place back first
+                if not self._admit(tab):
+                    return
+                tab.kept = None
             self._replace(tab, client, lesson_name)
 
     def _replace(
