@@ -1,0 +1,328 @@
+"""The MRAC lesson's parameters, its simulation and what a run measured."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from lab.analysis.step_metrics import StepMetrics, step_metrics
+from lab.controllers.mrac import (
+    GAIN_NAMES,
+    JointParameters,
+    Mrac,
+    ReferenceModel,
+    lyapunov_matrix,
+    matching_gains,
+)
+from lab.lesson import joint_step_keys
+from lab.parameters import choice, slider, toggle
+from lab.sim.disturbances import PayloadChange
+from lab.sim.divergence import DivergenceLimits
+from lab.sim.simulation import Simulation, SimulationConfig, SimulationResult
+from lab.sim.trace import Trace
+from lessons.mrac.plant import (
+    PAYLOAD_BODY,
+    REFERENCES,
+    STEP_SEQUENCE,
+    joint_model,
+    reference_signal,
+    true_joint,
+)
+
+#: The prior box the projection keeps the gains in: every plant with J and m g l within this
+#: factor of the guess (either way) and b within [0, b_guess + PRIOR_DAMPING] is allowed.
+PRIOR_FACTOR = 3.0
+PRIOR_DAMPING_NM_S_RAD = 0.5
+#: A loop this far from its model [rad] has lost control (one full turn).
+LOST_CONTROL = DivergenceLimits(max_abs_error_rad=2 * math.pi)
+
+
+@dataclass(frozen=True)
+class Params:
+    """The MRAC lesson's parameters (the public headless interface)."""
+
+    omega_m_rad_s: float = slider(
+        3.0, low=1.0, high=8.0, step=0.1, unit="rad/s", label="ω_m",
+        help="The reference model's natural frequency", group="Reference model",
+    )  # fmt: skip
+    zeta_m: float = slider(
+        1.0, low=0.4, high=1.5, step=0.05, unit="", label="ζ_m",
+        help="The reference model's damping ratio", group="Reference model",
+    )  # fmt: skip
+    reference: str = choice(
+        "steps", REFERENCES, label="reference r",
+        help="steps: a step sequence; sines: a sum of two sines (persistently exciting); "
+        "ramp: a slow ramp (not exciting)", group="Reference model",
+    )  # fmt: skip
+    log10_gamma: float = slider(
+        2.0, low=-1.0, high=4.0, step=0.1, unit="log10", label="log10 γ",
+        help="Adaptation gain Γ = 10^value · I", group="Adaptation",
+    )  # fmt: skip
+    sigma_modification: bool = toggle(
+        False, label="σ-modification", help="Add the leakage −Γσk̂ to the adaptive law",
+        group="Adaptation",
+    )  # fmt: skip
+    sigma: float = slider(
+        1e-4, low=0.0, high=0.01, step=1e-4, unit="1/s", label="σ",
+        help="The σ-modification's leakage (used when it is on)", group="Adaptation",
+    )  # fmt: skip
+    projection: bool = toggle(
+        False, label="projection", group="Adaptation",
+        help=f"Keep every gain inside the box of plants with J, m g l within ×{PRIOR_FACTOR:g} "
+        "of the guess",
+    )  # fmt: skip
+    inertia_guess_kg_m2: float = slider(
+        0.13, low=0.02, high=1.0, step=0.01, unit="kg·m²", label="initial guess J",
+        help="The inertia the initial gains assume (true: 0.26)", group="Initial guesses",
+    )  # fmt: skip
+    damping_guess_nm_s_rad: float = slider(
+        0.0, low=0.0, high=1.0, step=0.01, unit="N·m·s/rad", label="initial guess b",
+        help="The damping the initial gains assume (true: 0.1)", group="Initial guesses",
+    )  # fmt: skip
+    gravity_guess_nm: float = slider(
+        2.5, low=0.0, high=15.0, step=0.1, unit="N·m", label="initial guess m g l",
+        help="The gravity load the initial gains assume (true: 4.905)", group="Initial guesses",
+    )  # fmt: skip
+    payload_kg: float = slider(
+        0.5, low=0.0, high=2.0, step=0.05, unit="kg", label="payload",
+        help="A point mass picked up at the tip (0.5 m) mid-run", group="Plant",
+    )  # fmt: skip
+    payload_at_s: float = slider(
+        12.0, low=0.0, high=60.0, step=0.5, unit="s", label="payload picked up at",
+        help="When the payload appears", group="Plant",
+    )  # fmt: skip
+    noise_std_rad: float = slider(
+        0.0, low=0.0, high=0.02, step=0.0005, unit="rad", label="sensor noise σ_q",
+        help="Standard deviation of the angle noise", group="Plant",
+    )  # fmt: skip
+
+    @property
+    def gamma(self) -> float:
+        return float(10.0**self.log10_gamma)
+
+    @property
+    def reference_model(self) -> ReferenceModel:
+        return ReferenceModel(self.omega_m_rad_s, self.zeta_m)
+
+    @property
+    def guess(self) -> JointParameters:
+        return JointParameters(
+            self.inertia_guess_kg_m2, self.damping_guess_nm_s_rad, self.gravity_guess_nm
+        )
+
+
+def projection_box(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) gains, shape (4,) each: the matching gains of every plant in the prior box
+    (J and m g l within ×PRIOR_FACTOR of the guess, b in [0, b_guess + PRIOR_DAMPING])."""
+    guess, model = params.guess, params.reference_model
+    w, z = model.omega_rad_s, model.zeta
+    j_low, j_high = guess.inertia_kg_m2 / PRIOR_FACTOR, guess.inertia_kg_m2 * PRIOR_FACTOR
+    b_high = guess.damping_nm_s_rad + PRIOR_DAMPING_NM_S_RAD
+    g_low, g_high = guess.gravity_nm / PRIOR_FACTOR, guess.gravity_nm * PRIOR_FACTOR
+    lower = np.array([-j_high * w * w, -2 * z * w * j_high, j_low * w * w, g_low])
+    upper = np.array([-j_low * w * w, b_high - 2 * z * w * j_low, j_high * w * w, g_high])
+    return lower, upper
+
+
+def initial_angle_rad(params: Params) -> float:
+    """Where the joint (and the model) start at rest: r(0)."""
+    return float(reference_signal(params.reference).position_rad(0.0)[0])
+
+
+def controller_of(params: Params, dt_s: float) -> Mrac:
+    q0 = initial_angle_rad(params)
+    return Mrac(
+        params.reference_model,
+        matching_gains(params.guess, params.reference_model),
+        params.gamma,
+        dt_s,
+        sigma=params.sigma if params.sigma_modification else 0.0,
+        bounds=projection_box(params) if params.projection else None,
+        initial_state=(q0, 0.0),
+    )
+
+
+def config_of(params: Params) -> SimulationConfig:
+    payload = (
+        (PayloadChange(params.payload_at_s, params.payload_kg, PAYLOAD_BODY),)
+        if params.payload_kg > 0
+        else ()
+    )
+    return SimulationConfig(
+        noise_std_rad=params.noise_std_rad, disturbances=payload, limits=LOST_CONTROL
+    )
+
+
+def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
+    """The joint at rest at r(0), the MRAC law with the guessed plant's matching gains."""
+    config = config_of(params)
+    controller = controller_of(params, 1.0 / config.control_rate_hz)
+    return Simulation(
+        model,
+        controller,
+        reference_signal(params.reference),
+        config,
+        initial_q_rad=initial_angle_rad(params),
+    )
+
+
+def apply_params(simulation: Simulation, params: Params) -> None:
+    """A slider change restarts adaptation from the guesses on the current reference."""
+    simulation.config = config_of(params)
+    simulation.reference = reference_signal(params.reference)
+    simulation.controller = controller_of(params, simulation.dt_s)
+    simulation.reset(initial_angle_rad(params))
+
+
+# -- what a run measured --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One adaptive gain at the end of the run against its matching value.
+
+    Attributes:
+        name: The gain (k_q [N·m/rad], k_qd [N·m·s/rad], k_r [N·m/rad], k_g [N·m]).
+        estimate: k̂ at the end.
+        true: k* of the true plant at the end (payload included if it was picked up).
+        error_pct: 100 (k̂ − k*) / |k*|.
+    """
+
+    name: str
+    estimate: float
+    true: float
+    error_pct: float
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """What the run did (e = q − q_m, the true angle against the model's).
+
+    Attributes:
+        step: The last step of the step sequence (not measured for the other references).
+        rms_error_rad: RMS of e over the second half of the run [rad].
+        max_error_rad: Largest |e| over the run [rad].
+        estimates: Every adaptive gain against its matching value.
+        gain_error_ratio: ‖k̂(end) − k*‖ / ‖k̂(0) − k*‖: below 1 the gains approached k*.
+        gain_drift: ‖k̂(end) − k̂(half)‖ over the second half: how far the gains still wander.
+        lyapunov_rise: The largest rise of V over any stretch of the run, as a fraction of
+            V(0) (V jumps where a payload changes k*: measured only before that).
+        discrete_margin: max over the run of ρ = h γ |φ|² ‖P B₀‖² / (J λ_min(Q)); the Euler
+            step keeps V decreasing to first order while ρ < 1.
+    """
+
+    step: StepMetrics = field(metadata=joint_step_keys())
+    rms_error_rad: float
+    max_error_rad: float
+    estimates: tuple[Estimate, ...]
+    gain_error_ratio: float
+    gain_drift: float
+    lyapunov_rise: float
+    discrete_margin: float
+
+
+@dataclass(frozen=True)
+class Adaptation:
+    """A run's adaptation, sample by sample (computed from the trace and the true plant).
+
+    Attributes:
+        t_s: Time [s], shape (N,).
+        error: e = [q − q_m, q̇ − q̇_m], shape (N, 2) [rad, rad/s].
+        gains: k̂, shape (N, 4).
+        matching: k* of the plant at each sample (it changes with the payload), shape (N, 4).
+        lyapunov: V = eᵀ P e + (1/J) k̃ᵀ Γ⁻¹ k̃, shape (N,).
+        q_model: q_m [rad], shape (N,).
+    """
+
+    t_s: np.ndarray
+    error: np.ndarray
+    gains: np.ndarray
+    matching: np.ndarray
+    lyapunov: np.ndarray
+    q_model: np.ndarray
+
+
+def adaptation(params: Params, trace: Trace) -> Adaptation:
+    """The error, the gains, their matching values and V along the run."""
+    model = params.reference_model
+    before = true_joint(joint_model())
+    after = true_joint(joint_model(), params.payload_kg)
+    loaded = (trace.t_s >= params.payload_at_s) & (params.payload_kg > 0)
+    matching = np.where(
+        loaded[:, None], matching_gains(after, model), matching_gains(before, model)
+    )
+    inertia = np.where(loaded, after.inertia_kg_m2, before.inertia_kg_m2)
+    q_model, qd_model = trace.signals["q_model"][:, 0], trace.signals["qd_model"][:, 0]
+    error = np.stack([trace.q[:, 0] - q_model, trace.qd[:, 0] - qd_model], axis=1)
+    gains = trace.signals["gains"]
+    P = lyapunov_matrix(model)
+    mismatch = gains - matching
+    lyapunov = np.einsum("ni,ij,nj->n", error, P, error) + np.sum(mismatch**2, axis=1) / (
+        inertia * max(params.gamma, 1e-300)
+    )
+    return Adaptation(trace.t_s, error, gains, matching, lyapunov, q_model)
+
+
+def lyapunov_rise(adapted: Adaptation, params: Params) -> float:
+    """The largest rise of V above its running minimum, over V(0), before any payload."""
+    unloaded = ~((adapted.t_s >= params.payload_at_s) & (params.payload_kg > 0))
+    values = adapted.lyapunov[unloaded]
+    if len(values) < 2 or not values[0] > 0:
+        return math.nan
+    return float(np.max(values - np.minimum.accumulate(values)) / values[0])
+
+
+def discrete_margin(params: Params, trace: Trace) -> float:
+    """max ρ = h γ |φ|² ‖P B₀‖² / (J λ_min(Q)) over the run (J the true inertia, Q = I)."""
+    q, qd, r = trace.q_measured[:, 0], trace.qd[:, 0], trace.q_ref[:, 0]
+    phi_squared = q**2 + qd**2 + r**2 + np.sin(q) ** 2
+    P = lyapunov_matrix(params.reference_model)
+    inertia = true_joint(joint_model()).inertia_kg_m2
+    dt_s = float(trace.t_s[1] - trace.t_s[0]) if len(trace) > 1 else 0.001
+    return float(dt_s * params.gamma * np.max(phi_squared) * (P[:, 1] @ P[:, 1]) / inertia)
+
+
+def last_step(params: Params, trace: Trace) -> StepMetrics:
+    """The step response of the step sequence's last step (others: not measured)."""
+    if params.reference != "steps":
+        return StepMetrics.not_measured()
+    (previous_s, previous), (time_s, level) = STEP_SEQUENCE[-2], STEP_SEQUENCE[-1]
+    after = trace.t_s >= time_s
+    if np.count_nonzero(after) < 10 or previous_s >= time_s:
+        return StepMetrics.not_measured()
+    return step_metrics(
+        trace.t_s[after], trace.q[after, 0], level, u=trace.tau[after, 0],
+        step_time_s=time_s, y_initial=previous,
+    )  # fmt: skip
+
+
+def measure(params: Params, result: SimulationResult) -> Metrics:
+    trace = result.trace
+    if result.diverged or len(trace) < 4:
+        nan = math.nan
+        return Metrics(StepMetrics.not_measured(), nan, nan, (), nan, nan, nan, nan)
+    adapted = adaptation(params, trace)
+    half = len(trace) // 2
+    e = adapted.error[:, 0]
+    end, start = adapted.gains[-1], adapted.gains[0]
+    truth = adapted.matching[-1]
+    estimates = tuple(
+        Estimate(name, float(k), float(k_true), float(100.0 * (k - k_true) / abs(k_true)))
+        for name, k, k_true in zip(GAIN_NAMES, end, truth, strict=True)
+    )
+    initial_error = float(np.linalg.norm(start - truth))
+    return Metrics(
+        step=last_step(params, trace),
+        rms_error_rad=float(np.sqrt(np.mean(e[half:] ** 2))),
+        max_error_rad=float(np.max(np.abs(e))),
+        estimates=estimates,
+        gain_error_ratio=float(np.linalg.norm(end - truth) / initial_error)
+        if initial_error > 0
+        else math.nan,
+        gain_drift=float(np.linalg.norm(end - adapted.gains[half])),
+        lyapunov_rise=lyapunov_rise(adapted, params),
+        discrete_margin=discrete_margin(params, trace),
+    )
