@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from lab.controllers.base import Command, Observation, Signal
+from lab.controllers.base import Command, Observation, Signal, SignalValue
 from lab.errors import LabError
 
 __all__ = [
@@ -198,7 +198,11 @@ class Mrac:
         regressor = (q, qd, r, math.sin(q))
         gains = self.gains
         tau = sum(k * phi for k, phi in zip(gains, regressor, strict=True))
-        signals = {"q_model": self.q_model, "qd_model": self.qd_model, "gains": list(gains)}
+        signals: dict[str, SignalValue] = {
+            "q_model": self.q_model,
+            "qd_model": self.qd_model,
+            "gains": list(gains),
+        }
         self._adapt(regressor, q - self.q_model, qd - self.qd_model)
         self._advance_model(r)
         return Command(tau=np.array([tau]), terms={"adaptive": np.array([tau])}, signals=signals)
@@ -207,10 +211,12 @@ class Mrac:
         """One Euler step of dk̂/dt = −Γ (φ B₀ᵀ P e + σ k̂), then the projection (if any)."""
         s = self._p21 * e_q + self._p22 * e_qd  # B₀ᵀ P e
         step, sigma = self.gamma * self.dt_s, self.sigma
-        gains = [k - step * (phi * s + sigma * k) for k, phi in zip(self.gains, regressor)]
+        gains = [
+            k - step * (phi * s + sigma * k) for k, phi in zip(self.gains, regressor, strict=True)
+        ]
         if self.bounds is not None:
             lower, upper = self.bounds
-            gains = [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper)]
+            gains = [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper, strict=True)]
         self.gains = gains
 
     def _advance_model(self, r: float) -> None:

@@ -1,0 +1,77 @@
+"""The MRAC controller: its Lyapunov matrix, its reference model, its matching gains, and its law
+on the real joint."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from lab.controllers.mrac import (
+    JointParameters,
+    Mrac,
+    ReferenceModel,
+    lyapunov_matrix,
+    matching_gains,
+)
+from lab.errors import LabError
+from lab.sim.simulation import Simulation
+from lessons.mrac.plant import joint_model, reference_signal, true_joint
+
+MODEL = ReferenceModel(3.0, 0.8)
+
+
+def test_the_lyapunov_matrix_solves_the_lyapunov_equation_and_is_positive_definite() -> None:
+    P = lyapunov_matrix(MODEL)
+    residual = MODEL.A.T @ P + P @ MODEL.A + np.eye(2)
+    assert np.max(np.abs(residual)) < 1e-12, f"A_mᵀP + PA_m + Q should be 0, got {residual}"
+    assert np.all(np.linalg.eigvalsh(P) > 0), "P must be positive definite"
+    assert np.allclose(P, control.lyap(MODEL.A.T, np.eye(2)), rtol=1e-10), "python-control agrees"
+
+
+def test_the_discrete_reference_model_is_python_controls_zero_order_hold() -> None:
+    Ad, Bd = MODEL.discrete(0.001)
+    sampled = control.sample_system(control.ss(MODEL.A, MODEL.B[:, None], np.eye(2), 0), 0.001)
+    assert np.allclose(Ad, sampled.A, atol=1e-12) and np.allclose(Bd, sampled.B[:, 0], atol=1e-12)
+
+
+def test_the_matching_gains_turn_the_plant_into_the_reference_model() -> None:
+    plant = JointParameters(0.3, 0.2, 5.0)
+    k_q, k_qd, k_r, k_g = matching_gains(plant, MODEL)
+    # J q̈ = −b q̇ − m g l sin q + k_q q + k_qd q̇ + k_r r + k_g sin q
+    closed = np.array([[0.0, 1.0], [k_q / 0.3, (k_qd - 0.2) / 0.3]])
+    assert np.allclose(closed, MODEL.A), f"closed loop {closed} should be A_m {MODEL.A}"
+    assert np.isclose(k_r / 0.3, MODEL.B[1]) and k_g == 5.0, "r enters as B_m, gravity cancels"
+
+
+def test_bad_adaptation_gains_are_refused_naming_the_value() -> None:
+    with pytest.raises(LabError, match="gamma"):
+        Mrac(MODEL, np.zeros(4), -1.0, 0.001)
+    with pytest.raises(LabError, match="projection"):
+        Mrac(MODEL, np.zeros(4), 1.0, 0.001, bounds=(np.ones(4), 2 * np.ones(4)))
+    with pytest.raises(LabError, match="omega"):
+        ReferenceModel(0.0, 1.0)
+
+
+def _frozen_run_error_rad(plant: JointParameters) -> float:
+    model = ReferenceModel(3.0, 1.0)
+    gains = matching_gains(plant, model)
+    reference = reference_signal("sines")
+    q0 = float(reference.position_rad(0.0)[0])
+    controller = Mrac(model, gains, 0.0, 0.001, initial_state=(q0, 0.0))
+    trace = Simulation(joint_model(), controller, reference, initial_q_rad=q0).run(5.0).trace
+    assert np.allclose(trace.signals["gains"], gains), "γ = 0 leaves the gains where they are"
+    return float(np.max(np.abs(trace.q[:, 0] - trace.signals["q_model"][:, 0])))
+
+
+def test_frozen_matching_gains_of_the_plant_read_from_mujoco_make_the_joint_follow_the_model() -> (
+    None
+):
+    # If J (with armature), b and m g l read from MuJoCo were wrong, k* would not match.
+    truth = true_joint(joint_model())
+    exact = _frozen_run_error_rad(truth)
+    off = _frozen_run_error_rad(JointParameters(1.1 * truth.inertia_kg_m2, 0.1, 1.1 * 4.905))
+    assert exact < 3e-3, (
+        f"with k* the joint should follow q_m within 3 mrad (1 ms sampling): {exact}"
+    )
+    assert off > 5 * exact, f"a 10 % wrong plant should follow far worse: {off} vs {exact}"
