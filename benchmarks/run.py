@@ -47,7 +47,10 @@ LATENCY_P95_TARGET_S = 0.150
 SCENE_RATE_TARGET_HZ = 30.0
 REAL_TIME_TARGET = 0.99  # simulated seconds per wall second, every session
 #: Lessons with a real-time-factor target of their own (headless run_lesson, recording on).
-LESSON_RTF_TARGETS = {"computed_torque_arm7": 10.0}  # computed torque on the 7-joint arm
+LESSON_RTF_TARGETS = {
+    "computed_torque_arm7": 10.0,  # computed torque on the 7-joint arm
+    "mrac": 10.0,  # MRAC on the joint (issue #15), a pure-Python adaptive law at 1 kHz
+}
 #: Lessons with a slider → report latency target of their own (p95) [s].
 LESSON_LATENCY_TARGETS_S = {"computed_torque": 0.300, "computed_torque_arm7": 0.300}
 
@@ -487,6 +490,7 @@ LESSON_SLIDERS = {
     "frequency_response": "Kp",
     "computed_torque": "Kp",
     "computed_torque_arm7": "Kp",
+    "mrac": "ω_m",
 }
 
 

@@ -21,12 +21,13 @@ def _small(axes: Axes, ylabel: str) -> None:
 
 def _draw_angles(axes: Axes, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
     trace = run.result.trace
-    axes.plot(trace.t_s, np.degrees(trace.q_ref[:, 0]), color="0.6", linewidth=0.8, label="r")
-    axes.plot(trace.t_s, np.degrees(adapted.q_model), "--", color="0.2", linewidth=1.0,
-              label="model q_m")  # fmt: skip
-    axes.plot(trace.t_s, np.degrees(trace.q[:, 0]), color="#ff7f0e", linewidth=1.2, label="q")
+    index = np.searchsorted(trace.t_s, adapted.t_s)
+    t_s, r, q = adapted.t_s, trace.q_ref[index, 0], trace.q[index, 0]
+    axes.plot(t_s, np.degrees(r), color="0.6", linewidth=0.8, label="r")
+    axes.plot(t_s, np.degrees(adapted.q_model), "--", color="0.2", linewidth=1.0, label="model q_m")
+    axes.plot(t_s, np.degrees(q), color="#ff7f0e", linewidth=1.2, label="q")
     _small(axes, "angle [deg]")
-    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=3)
+    axes.legend(loc="lower right", fontsize=6, frameon=False, ncol=3)
     axes.set_title(f"MRAC, γ = {run.params.gamma:.3g}, reference: {run.params.reference}",
                    fontsize=8, loc="left")  # fmt: skip
 
@@ -50,7 +51,9 @@ def _draw_gains(axes: Axes, adapted: Adaptation) -> None:
         axes.plot(adapted.t_s, adapted.matching[:, k], "--", color=color, linewidth=0.9)
     axes.set_title("adaptive gains k̂ (solid) and matching k* of the true plant (dashed)",
                    fontsize=7, loc="left")  # fmt: skip
-    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=4)
+    axes.legend(loc="upper left", fontsize=6, frameon=False, ncol=4, bbox_to_anchor=(0.0, 1.0))
+    low, high = axes.get_ylim()
+    axes.set_ylim(low, high + 0.25 * (high - low))  # room for the legend above the lines
     _small(axes, "gain")
     axes.set_xlabel("time [s]", fontsize=7)
 
@@ -68,13 +71,36 @@ def _draw_lyapunov(axes: Axes, run: LessonRun[Params, Metrics], adapted: Adaptat
         fontsize=7, loc="left",
     )  # fmt: skip
     _small(axes, "V")
+    axes.tick_params(which="both", labelsize=6)
     axes.set_xlabel("time [s]", fontsize=7)
+
+
+#: At most this many samples per line: a 20 s run has 20 000, a report 800 px wide shows fewer.
+MAX_POINTS = 2000
+
+
+def thinned(adapted: Adaptation) -> Adaptation:
+    """Every k-th sample (k so that at most MAX_POINTS remain; the last sample kept)."""
+    stride = max(1, -(-len(adapted.t_s) // MAX_POINTS))
+    index = np.unique(np.append(np.arange(0, len(adapted.t_s), stride), len(adapted.t_s) - 1))
+    return Adaptation(
+        adapted.t_s[index],
+        adapted.error[index],
+        adapted.gains[index],
+        adapted.matching[index],
+        adapted.lyapunov[index],
+        adapted.q_model[index],
+    )
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     """Four panels: q and q_m, the error, the gains against k*, V(t)."""
     figure.clear()  # the server reuses one figure per lesson
-    grid = figure.add_gridspec(2, 2)
+    # Placed by hand: a layout engine costs more than the drawing.
+    figure.set_layout_engine("none")
+    grid = figure.add_gridspec(
+        2, 2, left=0.075, right=0.985, top=0.94, bottom=0.09, hspace=0.32, wspace=0.2
+    )
     angle_axes = figure.add_subplot(grid[0, 0])
     error_axes = figure.add_subplot(grid[0, 1], sharex=angle_axes)
     gain_axes = figure.add_subplot(grid[1, 0], sharex=angle_axes)
@@ -83,7 +109,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     if len(trace) < 4 or "gains" not in trace.signals:
         angle_axes.set_title("not measured (too short)", fontsize=8, loc="left")
         return
-    adapted = adaptation(run.params, trace)
+    adapted = thinned(adaptation(run.params, trace))
     _draw_angles(angle_axes, run, adapted)
     _draw_error(error_axes, run, adapted)
     _draw_gains(gain_axes, adapted)
