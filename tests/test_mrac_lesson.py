@@ -29,7 +29,11 @@ CASES: dict[str, Params] = {
     "ramp": dataclasses.replace(NO_PAYLOAD, reference="ramp", log10_gamma=3.0),
     "noisy": NOISY,
     "noisy_projection": dataclasses.replace(NOISY, projection=True),
-    "noisy_sigma": dataclasses.replace(NOISY, sigma_modification=True, sigma=0.0005),
+    "noisy_sigma": dataclasses.replace(NOISY, sigma_modification=True),
+    "default_gamma": dataclasses.replace(NO_PAYLOAD, log10_gamma=2.0),
+    "rho_large": dataclasses.replace(
+        NO_PAYLOAD, reference="sines", log10_gamma=4.0, omega_m_rad_s=1.0, zeta_m=0.4
+    ),
 }
 
 
@@ -97,7 +101,7 @@ def _lyapunov(run: LessonRun[Params, Any]) -> np.ndarray:
     )
 
 
-@pytest.mark.parametrize("name", ["steps", "sines", "ramp"])
+@pytest.mark.parametrize("name", ["steps", "sines", "ramp", "default_gamma"])
 def test_v_never_rises_by_more_than_a_thousandth_of_its_start_without_noise(
     runs: dict[str, Any], name: str
 ) -> None:
@@ -108,6 +112,13 @@ def test_v_never_rises_by_more_than_a_thousandth_of_its_start_without_noise(
     assert np.isclose(run.metrics.lyapunov_rise, rise, rtol=1e-6, atol=1e-12), "the report's rise"
     assert run.metrics.discrete_margin < 1.0, f"{name}: ρ = {run.metrics.discrete_margin}"
     assert V[-1] < V[0], "and V fell"
+
+
+def test_v_rises_when_the_discrete_margin_rho_is_far_above_one(runs: dict[str, Any]) -> None:
+    run = runs["rho_large"]
+    assert run.metrics.discrete_margin > 100, f"ρ = {run.metrics.discrete_margin}"
+    V = _lyapunov(run)
+    assert np.max(V) > 100 * V[0], "the Euler step's h² term wins: V grows (the bound is real)"
 
 
 def test_noise_with_a_large_gamma_drifts_and_sigma_or_projection_bounds_it(
@@ -124,7 +135,10 @@ def test_noise_with_a_large_gamma_drifts_and_sigma_or_projection_bounds_it(
     assert np.all((gains >= lower - 1e-12) & (gains <= upper + 1e-12)), (
         "projection stays in its box"
     )
-    assert not runs["noisy"].challenges[1].passed and runs["noisy_projection"].challenges[1].passed
+    passed = {name: runs[name].challenges[1].passed for name in drift}
+    assert passed == {"noisy": False, "noisy_projection": True, "noisy_sigma": True}, passed
+    # σ-modification pays with a bias: its gains end further from k* than they started.
+    assert runs["noisy_sigma"].metrics.gain_error_ratio > 1.0
 
 
 def test_the_payload_challenge_passes_with_a_faster_gamma_and_fails_at_the_default(

@@ -37,22 +37,32 @@ h² γ |φ|² (B₀ᵀPe)²/J, which is smaller while `ρ = h γ |φ|² ‖P B�
 The report shows ρ and V(t) with its largest rise (as a fraction of V(0)); a payload change
 moves k*, and V jumps there.
 
-**Drift.** With noise n on q the law integrates φ·(P e) where both hold n: the k_q entry picks up
-a bias −γ P₂₁ σ_q², and with nothing exciting to pull the gains back they wander off.
-σ-modification leaks them back, `dk̂/dt = −Γ(φ B₀ᵀ P e + σ k̂)` (bounded, at the price of a
-bias towards 0); projection clips each gain to the box of every plant with J and m g l within
-×3 of the guess (V still never increases as long as k* is in the box).
+**Drift.** With noise n on q, the law integrates φ·(B₀ᵀPe) where q holds n in both factors:
+the product carries n², whose mean σ_q² never averages out, and with a reference that excites
+nothing to pull them back the gains wander off. σ-modification leaks them back,
+`dk̂/dt = −Γ(φ B₀ᵀ P e + σ k̂)` (bounded, at the price of a bias towards 0); projection clips
+each gain to the box of every plant with J and m g l within ×3 of the guess and
+b ≤ b_guess + 0.5 (V still never increases as long as k* is in the box).
+
+**Why the gains converge slowly.** q follows r, and sin q looks like q over much of a swing, so
+the regressor's entries are nearly collinear: the error vanishes long before the gains have
+been told apart. Only a reference that keeps q away from r (frequencies near ω_m) and swings
+far enough for sin q to bend separates them.
 
 ## What to try
-1. Run the default: a step sequence with a 0.5 kg payload picked up at 12 s. The error
-   shrinks from step to step, jumps at the pick-up and shrinks again. The gains do not reach
-   their matching values (dashed): steps are not exciting enough.
-2. Pick **sines** and raise log10 γ to 3: the gains move towards their matching values
-   (the gain error ratio falls well below 1). Pick **ramp**: the error is tiny but the gains
-   barely move: nothing excites them.
-3. Set the payload to 0 and watch V(t): it never rises (by less than 0.1 % of V(0)).
-4. Noise 0.01 rad, log10 γ = 4 on the steps: the gains drift. Turn on **projection** or
-   **σ-modification**: the drift is bounded.
+1. Run the default: a step sequence with a 0.5 kg payload picked up at 12 s and γ = 100. The
+   gains (solid) move but stay far from their matching values (dashed). Raise log10 γ to 3:
+   the RMS error over the second half drops below 5 mrad, payload and all.
+2. Set the payload to 0 and pick **sines** with log10 γ = 3: ‖k̂ − k*‖ falls to about 0.7 of
+   its start in 20 s. Pick **ramp**: the error stays below 1 mrad, yet ‖k̂ − k*‖ stays above
+   0.85 of its start: nothing excites the gains.
+3. Watch V(t) without payload and noise: it never rises by as much as 0.1 % of V(0) and ρ
+   stays below 1. Now set ω_m = 1 rad/s, ζ_m = 0.4, log10 γ = 4 on the sines: ρ is in the
+   hundreds and V grows by orders of magnitude (the discrete law is no longer a descent).
+4. Noise 0.01 rad, log10 γ = 4, no payload, on the steps: the gains drift by about 1 over the
+   second half. Turn on **projection** or **σ-modification** (σ = 0.0002): the drift stays
+   below 0.7 (the second challenge). σ-modification's gains end further from k* than they
+   started: the leakage's bias.
 """
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ class Params:
         help="The reference model's natural frequency", group="Reference model",
     )  # fmt: skip
     zeta_m: float = slider(
-        1.0, low=0.4, high=1.5, step=0.05, unit="", label="ζ_m",
+        1.0, low=0.4, high=1.5, step=0.05, unit="-", label="ζ_m",
         help="The reference model's damping ratio", group="Reference model",
     )  # fmt: skip
     reference: str = choice(
@@ -66,7 +66,7 @@ class Params:
         group="Adaptation",
     )  # fmt: skip
     sigma: float = slider(
-        1e-4, low=0.0, high=0.01, step=1e-4, unit="1/s", label="σ",
+        2e-4, low=0.0, high=0.01, step=1e-4, unit="1/s", label="σ",
         help="The σ-modification's leakage (used when it is on)", group="Adaptation",
     )  # fmt: skip
     projection: bool = toggle(
