@@ -166,3 +166,35 @@ def test_a_bad_value_exits_2_with_one_line(capsys: pytest.CaptureFixture[str]) -
     assert main(["run", "mrac", "--set", "log10_gamma=9"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "log10_gamma" in lines[0], lines
+
+
+def test_a_live_gamma_change_keeps_what_was_learned_and_a_new_guess_starts_over() -> None:
+    from lab.controllers.mrac import Mrac
+
+    params = CASES["fast_payload"]
+    simulation = LESSON.build_simulation(joint_model(), params)
+    simulation.run(2.0)
+    learned = simulation.controller
+    assert isinstance(learned, Mrac)
+    gains, state = list(learned.gains), (learned.q_model, learned.qd_model)
+    LESSON.apply_params(simulation, dataclasses.replace(params, log10_gamma=2.5))
+    kept = simulation.controller
+    assert isinstance(kept, Mrac) and kept is not learned and kept.gamma == pytest.approx(10**2.5)
+    assert kept.gains == gains and (kept.q_model, kept.qd_model) == state
+    LESSON.apply_params(simulation, dataclasses.replace(params, inertia_guess_kg_m2=0.3))
+    restarted = simulation.controller
+    assert isinstance(restarted, Mrac) and restarted.gains == restarted.initial_gains.tolist()
+    assert (restarted.q_model, restarted.qd_model) == state, "the model's state carries over"
+    assert simulation.time_s == pytest.approx(2.0), "a live change does not restart the run"
+
+
+def test_the_references_run_on_for_a_live_session() -> None:
+    from lessons.mrac.plant import STEP_PERIOD_S, Ramp, StepSequence
+
+    steps, ramp = StepSequence(), Ramp()
+    for t in (0.0, 3.0, 7.0, 12.0, 17.0):
+        assert steps.position_rad(t + STEP_PERIOD_S) == steps.position_rad(t)
+    t = np.linspace(0.0, 80.0, 8001)
+    r = np.array([ramp.position_rad(time_s)[0] for time_s in t])
+    assert np.max(np.abs(np.diff(r))) <= ramp.rate_rad_s * 0.01 + 1e-12, "continuous"
+    assert 0.0 <= r.min() and r.max() == pytest.approx(ramp.rate_rad_s * ramp.half_period_s)

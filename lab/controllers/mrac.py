@@ -193,6 +193,17 @@ class Mrac:
         self.gains = self.initial_gains.tolist()
         self.q_model, self.qd_model = self.initial_state
 
+    def continue_from(self, other: Mrac, keep_gains: bool = True) -> None:
+        """Take over ``other``'s model state x_m (and its gains, clipped into this law's box,
+        if ``keep_gains``): a live change of γ, σ or the projection keeps what was learned."""
+        self.q_model, self.qd_model = other.q_model, other.qd_model
+        if keep_gains:
+            gains = list(other.gains)
+            if self.bounds is not None:
+                lower, upper = self.bounds
+                gains = [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper, strict=True)]
+            self.gains = gains
+
     def compute(self, observation: Observation) -> Command:
         q, qd, r = float(observation.q[0]), float(observation.qd[0]), float(observation.q_ref[0])
         regressor = (q, qd, r, math.sin(q))

@@ -170,11 +170,15 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
 
 
 def apply_params(simulation: Simulation, params: Params) -> None:
-    """A slider change restarts adaptation from the guesses on the current reference."""
+    """Change a live simulation in place: the model x_m carries over; the gains carry over too
+    unless a guess or the reference model changed (then they restart from the new guesses)."""
     simulation.config = config_of(params)
     simulation.reference = reference_signal(params.reference)
-    simulation.controller = controller_of(params, simulation.dt_s)
-    simulation.reset(initial_angle_rad(params))
+    fresh, old = controller_of(params, simulation.dt_s), simulation.controller
+    if isinstance(old, Mrac):
+        same_start = bool(np.array_equal(old.initial_gains, fresh.initial_gains))
+        fresh.continue_from(old, keep_gains=same_start)
+    simulation.controller = fresh
 
 
 # -- what a run measured --------------------------------------------------------------------------

@@ -18,14 +18,17 @@ from lab.trajectories.sines import Sines
 MODEL_FILE = "joint.xml"
 #: The body whose mass a payload change sets (as :class:`lab.sim.disturbances.PayloadChange`).
 PAYLOAD_BODY = "payload"
-#: The step sequence: (time [s], level [rad]); the joint starts at rest at 0 rad.
+#: The step sequence: (time [s], level [rad]); the joint starts at rest at 0 rad. It repeats
+#: every STEP_PERIOD_S (a live session runs on).
 STEP_SEQUENCE: tuple[tuple[float, float], ...] = ((0.5, 0.6), (5.0, -0.2), (10.0, 0.9), (15.0, 0.3))
+STEP_PERIOD_S = 20.0
 #: The exciting reference: a sum of two sines about 0.5 rad (zero phase: r(0) = the centre).
 SINES_CENTRE_RAD = 0.5
 SINES_AMPLITUDES_RAD = (1.2, 0.8)
 SINES_FREQUENCIES_HZ = (0.12, 0.45)
-#: The slow ramp's slope [rad/s] (from 0 rad at t = 0).
+#: The slow ramp's slope [rad/s] (from 0 rad at t = 0), up for RAMP_HALF_PERIOD_S, then down.
 RAMP_RATE_RAD_S = 0.05
+RAMP_HALF_PERIOD_S = 20.0
 REFERENCES = ("steps", "sines", "ramp")
 
 
@@ -55,14 +58,16 @@ def true_joint(model: mujoco.MjModel, payload_kg: float = 0.0) -> JointParameter
 
 @dataclass(frozen=True)
 class StepSequence:
-    """r(t): 0 rad, then each level of :data:`STEP_SEQUENCE` from its time on (one joint)."""
+    """r(t): 0 rad, then each level of :data:`STEP_SEQUENCE` from its time on, repeated every
+    ``period_s`` (one joint)."""
 
     steps: tuple[tuple[float, float], ...] = STEP_SEQUENCE
+    period_s: float = STEP_PERIOD_S
 
     def position_rad(self, t_s: float) -> np.ndarray:
-        level = 0.0
+        level, phase = 0.0, t_s % self.period_s
         for time_s, value in self.steps:
-            if t_s >= time_s:
+            if phase >= time_s:
                 level = value
         return np.array([level])
 
@@ -75,15 +80,23 @@ class StepSequence:
 
 @dataclass(frozen=True)
 class Ramp:
-    """r(t) = rate · t: slow and smooth, so it excites almost nothing (one joint)."""
+    """r(t) = rate · t for ``half_period_s``, then back down at the same rate, and again (a
+    triangle wave): slow and smooth, so it excites almost nothing (one joint)."""
 
     rate_rad_s: float = RAMP_RATE_RAD_S
+    half_period_s: float = RAMP_HALF_PERIOD_S
+
+    def _rising(self, t_s: float) -> tuple[bool, float]:
+        phase = t_s % (2.0 * self.half_period_s)
+        return phase < self.half_period_s, phase
 
     def position_rad(self, t_s: float) -> np.ndarray:
-        return np.array([self.rate_rad_s * t_s])
+        rising, phase = self._rising(t_s)
+        elapsed = phase if rising else 2.0 * self.half_period_s - phase
+        return np.array([self.rate_rad_s * elapsed])
 
     def velocity_rad_s(self, t_s: float) -> np.ndarray:
-        return np.array([self.rate_rad_s])
+        return np.array([self.rate_rad_s if self._rising(t_s)[0] else -self.rate_rad_s])
 
     def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
         return np.zeros(1)
