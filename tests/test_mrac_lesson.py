@@ -197,4 +197,4 @@ def test_the_references_run_on_for_a_live_session() -> None:
     t = np.linspace(0.0, 80.0, 8001)
     r = np.array([ramp.position_rad(time_s)[0] for time_s in t])
     assert np.max(np.abs(np.diff(r))) <= ramp.rate_rad_s * 0.01 + 1e-12, "continuous"
-    assert 0.0 <= r.min() and r.max() == pytest.approx(ramp.rate_rad_s * ramp.half_period_s)
+    assert r.min() >= 0.0 and r.max() == pytest.approx(ramp.rate_rad_s * ramp.half_period_s)
