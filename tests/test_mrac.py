@@ -75,3 +75,20 @@ def test_frozen_matching_gains_of_the_plant_read_from_mujoco_make_the_joint_foll
         f"with k* the joint should follow q_m within 3 mrad (1 ms sampling): {exact}"
     )
     assert off > 5 * exact, f"a 10 % wrong plant should follow far worse: {off} vs {exact}"
+
+
+def test_the_command_is_its_terms_and_the_projection_clips_into_the_box() -> None:
+    from lab.controllers.base import Observation
+
+    gains = np.array([-2.0, -1.0, 2.0, 5.0])
+    box = (gains - 0.01, gains + 0.01)
+    controller = Mrac(MODEL, gains, 1e6, 0.001, bounds=box)
+    q, qd, r = 0.4, -0.3, 0.9
+    command = controller.compute(
+        Observation(0.0, np.array([q]), np.array([qd]), np.array([r]), np.zeros(1))
+    )
+    assert np.isclose(command.tau[0], gains @ [q, qd, r, np.sin(q)])
+    assert np.isclose(sum(float(v[0]) for v in command.terms.values()), command.tau[0])
+    assert np.allclose(command.terms["gravity"], 5.0 * np.sin(q))
+    assert np.all(np.abs(np.array(controller.gains) - gains) <= 0.01 + 1e-12), "clipped to the box"
+    assert np.any(np.abs(np.array(controller.gains) - gains) > 0.009), "and it did move"

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from lab.controllers.base import Command, Observation, Signal, SignalValue
+from lab.controllers.base import Command, Observation, Signal, SignalValue, Terms
 from lab.errors import LabError
 
 __all__ = [
@@ -55,6 +55,8 @@ __all__ = [
 GAIN_NAMES = ("k_q", "k_qd", "k_r", "k_g")
 #: Each gain's unit.
 GAIN_UNITS = ("N·m/rad", "N·m·s/rad", "N·m/rad", "N·m")
+#: The command's terms: k_q q + k_qd q̇, k_r r and k_g sin q [N·m].
+TERM_NAMES = ("state", "reference", "gravity")
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,7 @@ class Mrac:
     The observation's ``q_ref`` is the reference r (the model's input). Each command carries
     the signals ``q_model`` [rad], ``qd_model`` [rad/s] (x_m) and ``gains`` (k̂, the gains
     used for this command, in :data:`GAIN_NAMES` order), all as of this control instant, before
-    the adaptation step.
+    the adaptation step; its terms are :data:`TERM_NAMES`.
 
     Args:
         model: The reference model.
@@ -198,17 +200,14 @@ class Mrac:
         if ``keep_gains``): a live change of γ, σ or the projection keeps what was learned."""
         self.q_model, self.qd_model = other.q_model, other.qd_model
         if keep_gains:
-            gains = list(other.gains)
-            if self.bounds is not None:
-                lower, upper = self.bounds
-                gains = [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper, strict=True)]
-            self.gains = gains
+            self.gains = self._projected(list(other.gains))
 
     def compute(self, observation: Observation) -> Command:
         q, qd, r = float(observation.q[0]), float(observation.qd[0]), float(observation.q_ref[0])
         regressor = (q, qd, r, math.sin(q))
-        gains = self.gains
-        tau = sum(k * phi for k, phi in zip(gains, regressor, strict=True))
+        k_q, k_qd, k_r, k_g = gains = self.gains
+        # τ's terms: state feedback, reference feed-forward, gravity.
+        terms = [k_q * q + k_qd * qd, k_r * r, k_g * regressor[3]]
         signals: dict[str, SignalValue] = {
             "q_model": self.q_model,
             "qd_model": self.qd_model,
@@ -216,19 +215,22 @@ class Mrac:
         }
         self._adapt(regressor, q - self.q_model, qd - self.qd_model)
         self._advance_model(r)
-        return Command(tau=np.array([tau]), terms={"adaptive": np.array([tau])}, signals=signals)
+        return Command(np.array([sum(terms)]), Terms(TERM_NAMES, terms, 1), signals)
 
     def _adapt(self, regressor: tuple[float, ...], e_q: float, e_qd: float) -> None:
         """One Euler step of dk̂/dt = −Γ (φ B₀ᵀ P e + σ k̂), then the projection (if any)."""
         s = self._p21 * e_q + self._p22 * e_qd  # B₀ᵀ P e
         step, sigma = self.gamma * self.dt_s, self.sigma
-        gains = [
-            k - step * (phi * s + sigma * k) for k, phi in zip(self.gains, regressor, strict=True)
-        ]
-        if self.bounds is not None:
-            lower, upper = self.bounds
-            gains = [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper, strict=True)]
-        self.gains = gains
+        self.gains = self._projected(
+            [k - step * (phi * s + sigma * k) for k, phi in zip(self.gains, regressor, strict=True)]
+        )
+
+    def _projected(self, gains: list[float]) -> list[float]:
+        """``gains`` clipped into the projection box (unchanged without projection)."""
+        if self.bounds is None:
+            return gains
+        lower, upper = self.bounds
+        return [min(max(k, lo), hi) for k, lo, hi in zip(gains, lower, upper, strict=True)]
 
     def _advance_model(self, r: float) -> None:
         """x_m over one period with r held (exact for a piecewise-constant r)."""
