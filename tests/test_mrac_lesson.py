@@ -198,3 +198,25 @@ def test_the_references_run_on_for_a_live_session() -> None:
     r = np.array([ramp.position_rad(time_s)[0] for time_s in t])
     assert np.max(np.abs(np.diff(r))) <= ramp.rate_rad_s * 0.01 + 1e-12, "continuous"
     assert r.min() >= 0.0 and r.max() == pytest.approx(ramp.rate_rad_s * ramp.half_period_s)
+
+
+def test_a_diverged_run_is_reported_with_null_metrics_and_still_draws(
+    runs: dict[str, Any],
+) -> None:
+    from lab.lesson import ChallengeResult
+    from lab.plots import new_figure
+    from lab.sim.divergence import Divergence
+    from lab.sim.simulation import SimulationResult
+    from lessons.mrac.model import measure
+
+    params = CASES["steps"]
+    result = SimulationResult(runs["steps"].result.trace, Divergence(3.0, "the joint spun off"))
+    metrics = measure(params, result)
+    challenges = tuple(ChallengeResult(c.name, c.title, c.spec, False) for c in LESSON.challenges)
+    run = LessonRun(params, result, metrics, challenges)
+    summary = json.loads(json.dumps(run.as_json(), allow_nan=False))
+    assert summary["diverged"] is True and summary["rms_error_rad"] is None
+    assert [e["estimate"] for e in summary["estimates"]] == [None] * 4
+    truth = matching_gains(true_joint(joint_model()), ReferenceModel(3.0, 1.0))
+    assert np.allclose([e["true"] for e in summary["estimates"]], truth), "the truth is known"
+    LESSON.draw_report(new_figure(), run)

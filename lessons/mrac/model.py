@@ -303,20 +303,35 @@ def last_step(params: Params, trace: Trace) -> StepMetrics:
     )  # fmt: skip
 
 
+def estimates_of(gains: np.ndarray, matching: np.ndarray) -> tuple[Estimate, ...]:
+    """Each gain against its matching value (NaN gains give NaN estimates and errors)."""
+    return tuple(
+        Estimate(name, float(k), float(k_true), float(100.0 * (k - k_true) / abs(k_true)))
+        for name, k, k_true in zip(GAIN_NAMES, gains, matching, strict=True)
+    )
+
+
+def _not_measured(params: Params, result: SimulationResult) -> Metrics:
+    """A diverged or too short run: every metric NaN, the estimates' true values still given."""
+    trace, nan = result.trace, math.nan
+    ended_s = float(trace.t_s[-1]) if len(trace) else 0.0
+    loaded = params.payload_kg > 0 and params.payload_at_s <= ended_s
+    truth = true_joint(joint_model(), params.payload_kg if loaded else 0.0)
+    matching = matching_gains(truth, params.reference_model)
+    estimates = estimates_of(np.full(4, nan), matching)
+    return Metrics(StepMetrics.not_measured(), nan, nan, estimates, nan, nan, nan, nan)
+
+
 def measure(params: Params, result: SimulationResult) -> Metrics:
     trace = result.trace
     if result.diverged or len(trace) < 4:
-        nan = math.nan
-        return Metrics(StepMetrics.not_measured(), nan, nan, (), nan, nan, nan, nan)
+        return _not_measured(params, result)
     adapted = adaptation(params, trace)
     half = len(trace) // 2
     e = adapted.error[:, 0]
     end, start = adapted.gains[-1], adapted.gains[0]
     truth = adapted.matching[-1]
-    estimates = tuple(
-        Estimate(name, float(k), float(k_true), float(100.0 * (k - k_true) / abs(k_true)))
-        for name, k, k_true in zip(GAIN_NAMES, end, truth, strict=True)
-    )
+    estimates = estimates_of(end, truth)
     initial_error = float(np.linalg.norm(start - truth))
     return Metrics(
         step=last_step(params, trace),
