@@ -207,7 +207,7 @@ def test_a_diverged_run_is_reported_with_null_metrics_and_still_draws(
     from lab.plots import new_figure
     from lab.sim.divergence import Divergence
     from lab.sim.simulation import SimulationResult
-    from lessons.mrac.model import measure
+    from lessons.mrac.metrics import measure
 
     params = CASES["steps"]
     result = SimulationResult(runs["steps"].result.trace, Divergence(3.0, "the joint spun off"))

@@ -72,14 +72,8 @@ import math
 from lab.lesson import Challenge, Lesson, LiveScope, ScopeSeries
 from lab.sim.simulation import Simulation
 from lessons.mrac import report
-from lessons.mrac.model import (
-    Estimate,
-    Metrics,
-    Params,
-    apply_params,
-    build_simulation,
-    measure,
-)
+from lessons.mrac.metrics import Estimate, Metrics, measure
+from lessons.mrac.model import Params, apply_params, build_simulation
 from lessons.mrac.plant import MODEL_FILE
 
 __all__ = ["LESSON", "Estimate", "Metrics", "Params"]

@@ -9,7 +9,8 @@ from matplotlib.figure import Figure
 
 from lab.controllers.mrac import GAIN_NAMES
 from lab.lesson import LessonRun
-from lessons.mrac.model import Adaptation, Metrics, Params, adaptation
+from lessons.mrac.metrics import Adaptation, Metrics, adaptation
+from lessons.mrac.model import Params
 
 GAIN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
 
