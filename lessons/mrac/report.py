@@ -1,83 +1,32 @@
 """The report: q against the model's q_m, the tracking error, every adaptive gain against its
-matching value (from the true plant), and V(t)."""
+matching value (from the true plant), and V(t).
+
+The axes and lines are built once per figure (kept in :func:`~lab.plots.render.figure_state`);
+a new run only sets their data, limits and titles: a full draw, without rebuilding the axes.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 
 from lab.controllers.mrac import GAIN_NAMES
 from lab.lesson import LessonRun
+from lab.plots.render import figure_state
 from lessons.mrac.metrics import Adaptation, Metrics, adaptation
 from lessons.mrac.model import Params
 
 GAIN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
-
-
-def _small(axes: Axes, ylabel: str) -> None:
-    axes.set_ylabel(ylabel, fontsize=7)
-    axes.tick_params(labelsize=6)
-
-
-def _draw_angles(axes: Axes, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
-    trace = run.result.trace
-    index = np.searchsorted(trace.t_s, adapted.t_s)
-    t_s, r, q = adapted.t_s, trace.q_ref[index, 0], trace.q[index, 0]
-    axes.plot(t_s, np.degrees(r), color="0.6", linewidth=0.8, label="r")
-    axes.plot(t_s, np.degrees(adapted.q_model), "--", color="0.2", linewidth=1.0, label="model q_m")
-    axes.plot(t_s, np.degrees(q), color="#ff7f0e", linewidth=1.2, label="q")
-    _small(axes, "angle [deg]")
-    axes.legend(loc="lower right", fontsize=6, frameon=False, ncol=3)
-    axes.set_title(f"MRAC, γ = {run.params.gamma:.3g}, reference: {run.params.reference}",
-                   fontsize=8, loc="left")  # fmt: skip
-
-
-def _draw_error(axes: Axes, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
-    axes.plot(adapted.t_s, 1e3 * adapted.error[:, 0], color="#9467bd", linewidth=1.0)
-    axes.axhline(0.0, color="0.5", linewidth=0.5)
-    metrics = run.metrics
-    axes.set_title(
-        f"e = q − q_m: RMS (2nd half) {1e3 * metrics.rms_error_rad:.2f} mrad, "
-        f"max {1e3 * metrics.max_error_rad:.1f} mrad",
-        fontsize=7, loc="left",
-    )  # fmt: skip
-    _small(axes, "e [mrad]")
-
-
-def _draw_gains(axes: Axes, adapted: Adaptation) -> None:
-    for k, name in enumerate(GAIN_NAMES):
-        color = GAIN_COLORS[k]
-        axes.plot(adapted.t_s, adapted.gains[:, k], color=color, linewidth=1.1, label=name)
-        axes.plot(adapted.t_s, adapted.matching[:, k], "--", color=color, linewidth=0.9)
-    axes.set_title("adaptive gains k̂ (solid) and matching k* of the true plant (dashed)",
-                   fontsize=7, loc="left")  # fmt: skip
-    axes.legend(loc="upper left", fontsize=6, frameon=False, ncol=4, bbox_to_anchor=(0.0, 1.0))
-    low, high = axes.get_ylim()
-    axes.set_ylim(low, high + 0.25 * (high - low))  # room for the legend above the lines
-    _small(axes, "gain")
-    axes.set_xlabel("time [s]", fontsize=7)
-
-
-def _draw_lyapunov(axes: Axes, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
-    values = np.maximum(adapted.lyapunov, 1e-12)
-    axes.semilogy(adapted.t_s, values, color="#111111", linewidth=1.1)
-    params = run.params
-    if params.payload_kg > 0 and params.payload_at_s <= adapted.t_s[-1]:
-        axes.axvline(params.payload_at_s, color="#d62728", linewidth=0.8, linestyle=":")
-    metrics = run.metrics
-    axes.set_title(
-        f"V(t): largest rise {100 * metrics.lyapunov_rise:.2g} % of V(0); "
-        f"ρ = {metrics.discrete_margin:.2g} (< 1)",
-        fontsize=7, loc="left",
-    )  # fmt: skip
-    _small(axes, "V")
-    axes.tick_params(which="both", labelsize=6)
-    axes.set_xlabel("time [s]", fontsize=7)
-
-
 #: At most this many samples per line: a 20 s run has 20 000, a report 800 px wide shows fewer.
 MAX_POINTS = 2000
+#: The smallest V drawn (the log axis needs V > 0).
+V_FLOOR = 1e-12
+STATE_KEY = "mrac_report"
 
 
 def thinned(adapted: Adaptation) -> Adaptation:
@@ -94,26 +43,125 @@ def thinned(adapted: Adaptation) -> Adaptation:
     )
 
 
-def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Four panels: q and q_m, the error, the gains against k*, V(t)."""
-    figure.clear()  # the server reuses one figure per lesson
+@dataclass
+class _Report:
+    """The persistent artists of one report figure."""
+
+    angle_axes: Axes
+    error_axes: Axes
+    gain_axes: Axes
+    lyapunov_axes: Axes
+    reference: Line2D
+    model: Line2D
+    angle: Line2D
+    error: Line2D
+    gains: list[Line2D]
+    matching: list[Line2D]
+    lyapunov: Line2D
+    payload: Line2D
+    titles: list[Text]
+    headline: Text
+
+    def is_on(self, figure: Figure) -> bool:
+        return self.angle_axes in figure.axes
+
+
+def _axes(figure: Figure) -> list[Axes]:
+    figure.clear()
     # Placed by hand: a layout engine costs more than the drawing.
     figure.set_layout_engine("none")
     grid = figure.add_gridspec(
         2, 2, left=0.075, right=0.985, top=0.94, bottom=0.09, hspace=0.32, wspace=0.2
     )
-    angle_axes = figure.add_subplot(grid[0, 0])
-    error_axes = figure.add_subplot(grid[0, 1], sharex=angle_axes)
-    gain_axes = figure.add_subplot(grid[1, 0], sharex=angle_axes)
-    lyapunov_axes = figure.add_subplot(grid[1, 1], sharex=angle_axes)
+    first = figure.add_subplot(grid[0, 0])
+    axes = [first] + [figure.add_subplot(grid[k], sharex=first) for k in ((0, 1), (1, 0), (1, 1))]
+    for each, label in zip(axes, ("angle [deg]", "e [mrad]", "gain", "V"), strict=True):
+        each.set_ylabel(label, fontsize=7)
+        each.tick_params(which="both", labelsize=6)
+    for each in axes[2:]:
+        each.set_xlabel("time [s]", fontsize=7)
+    axes[3].set_yscale("log")
+    return axes
+
+
+def _build(figure: Figure) -> _Report:
+    angle_axes, error_axes, gain_axes, lyapunov_axes = _axes(figure)
+    reference = angle_axes.plot([], [], color="0.6", linewidth=0.8, label="r")[0]
+    model = angle_axes.plot([], [], "--", color="0.2", linewidth=1.0, label="model q_m")[0]
+    angle = angle_axes.plot([], [], color="#ff7f0e", linewidth=1.2, label="q")[0]
+    angle_axes.legend(loc="lower right", fontsize=6, frameon=False, ncol=3)
+    error = error_axes.plot([], [], color="#9467bd", linewidth=1.0)[0]
+    error_axes.axhline(0.0, color="0.5", linewidth=0.5)
+    gains = [gain_axes.plot([], [], color=c, linewidth=1.1, label=n)[0] for c, n in
+             zip(GAIN_COLORS, GAIN_NAMES, strict=True)]  # fmt: skip
+    matching = [gain_axes.plot([], [], "--", color=c, linewidth=0.9)[0] for c in GAIN_COLORS]
+    gain_axes.legend(loc="upper left", fontsize=6, frameon=False, ncol=4)
+    lyapunov = lyapunov_axes.plot([], [], color="#111111", linewidth=1.1)[0]
+    payload = lyapunov_axes.plot([], [], ":", color="#d62728", linewidth=0.8)[0]
+    titles = [axes.set_title("", fontsize=7, loc="left") for axes in
+              (angle_axes, error_axes, gain_axes, lyapunov_axes)]  # fmt: skip
+    headline = figure.suptitle("", fontsize=8, color="#d62728")
+    return _Report(angle_axes, error_axes, gain_axes, lyapunov_axes, reference, model, angle,
+                   error, gains, matching, lyapunov, payload, titles, headline)  # fmt: skip
+
+
+def _span(values: np.ndarray, room_above: float = 0.05) -> tuple[float, float]:
+    """A padded (low, high) of finite ``values``; (0, 1) if none."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return 0.0, 1.0
+    low, high = float(finite.min()), float(finite.max())
+    pad = max(high - low, 1e-9) * 0.05
+    return low - pad, high + pad + room_above * max(high - low, 1e-9)
+
+
+def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
+    params, metrics, trace = run.params, run.metrics, run.result.trace
+    t = adapted.t_s
+    index = np.searchsorted(trace.t_s, t)
+    r_deg, q_deg = np.degrees(trace.q_ref[index, 0]), np.degrees(trace.q[index, 0])
+    model_deg = np.degrees(adapted.q_model)
+    report.reference.set_data(t, r_deg)
+    report.model.set_data(t, model_deg)
+    report.angle.set_data(t, q_deg)
+    report.angle_axes.set_xlim(float(t[0]), max(float(t[-1]), float(t[0]) + 1e-3))
+    report.angle_axes.set_ylim(*_span(np.concatenate([r_deg, q_deg, model_deg]), 0.15))
+    error_mrad = 1e3 * adapted.error[:, 0]
+    report.error.set_data(t, error_mrad)
+    report.error_axes.set_ylim(*_span(np.append(error_mrad, 0.0)))
+    for k in range(len(GAIN_NAMES)):
+        report.gains[k].set_data(t, adapted.gains[:, k])
+        report.matching[k].set_data(t, adapted.matching[:, k])
+    both = np.concatenate([adapted.gains.ravel(), adapted.matching.ravel()])
+    report.gain_axes.set_ylim(*_span(both, 0.25))  # room for the legend above the lines
+    values = np.maximum(adapted.lyapunov, V_FLOOR)
+    report.lyapunov.set_data(t, values)
+    low, high = float(np.nanmin(values)), float(np.nanmax(values))
+    report.lyapunov_axes.set_ylim(low / 1.2, max(high * 1.2, low * 1.5))
+    picked_up = params.payload_kg > 0 and params.payload_at_s <= t[-1]
+    at = [params.payload_at_s] * 2 if picked_up else []
+    report.payload.set_data(at, [low / 1.2, high * 1.2] if picked_up else [])
+    report.titles[0].set_text(f"MRAC, γ = {params.gamma:.3g}, reference: {params.reference}")
+    report.titles[1].set_text(
+        f"e = q − q_m: RMS (2nd half) {1e3 * metrics.rms_error_rad:.2f} mrad, "
+        f"max {1e3 * metrics.max_error_rad:.1f} mrad"
+    )
+    report.titles[2].set_text("adaptive gains k̂ (solid) and matching k* of the true plant (dashed)")
+    report.titles[3].set_text(
+        f"V(t): largest rise {100 * metrics.lyapunov_rise:.2g} % of V(0); "
+        f"ρ = {metrics.discrete_margin:.2g} (< 1)"
+    )
+
+
+def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    """Four panels: q and q_m, the error, the gains against k*, V(t)."""
+    report = figure_state(figure).get(STATE_KEY)
+    if report is None or not report.is_on(figure):
+        report = figure_state(figure)[STATE_KEY] = _build(figure)
     trace = run.result.trace
+    divergence = run.result.divergence
+    report.headline.set_text("" if divergence is None else f"diverged: {divergence.reason}")
     if len(trace) < 4 or "gains" not in trace.signals:
-        angle_axes.set_title("not measured (too short)", fontsize=8, loc="left")
+        report.titles[0].set_text("not measured (too short)")
         return
-    adapted = thinned(adaptation(run.params, trace))
-    _draw_angles(angle_axes, run, adapted)
-    _draw_error(error_axes, run, adapted)
-    _draw_gains(gain_axes, adapted)
-    _draw_lyapunov(lyapunov_axes, run, adapted)
-    if run.diverged and run.result.divergence is not None:
-        figure.suptitle(f"diverged: {run.result.divergence.reason}", fontsize=8, color="#d62728")
+    _show(report, run, thinned(adaptation(run.params, trace)))
