@@ -220,3 +220,23 @@ def test_a_diverged_run_is_reported_with_null_metrics_and_still_draws(
     truth = matching_gains(true_joint(joint_model()), ReferenceModel(3.0, 1.0))
     assert np.allclose([e["true"] for e in summary["estimates"]], truth), "the truth is known"
     LESSON.draw_report(new_figure(), run)
+
+
+def test_the_report_draws_each_gain_ending_at_its_estimate_beside_its_true_value(
+    runs: dict[str, Any],
+) -> None:
+    from lab.plots import new_figure
+    from lab.plots.render import figure_state
+    from lessons.mrac.report import STATE_KEY
+
+    run, figure = runs["fast_payload"], new_figure()
+    LESSON.draw_report(figure, run)
+    report = figure_state(figure)[STATE_KEY]
+    for line, true_line, estimate in zip(
+        report.gains, report.matching, run.metrics.estimates, strict=True
+    ):
+        assert line.get_ydata()[-1] == pytest.approx(estimate.estimate), estimate.name
+        assert true_line.get_ydata()[-1] == pytest.approx(estimate.true), estimate.name
+    assert list(report.payload.get_xdata()) == [12.0, 12.0], "the pick-up is marked on V(t)"
+    LESSON.draw_report(figure, runs["ramp"])  # the same figure again: updated in place
+    assert figure_state(figure)[STATE_KEY] is report and len(report.payload.get_xdata()) == 0
