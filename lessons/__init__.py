@@ -13,6 +13,7 @@ from lessons import (
     lqr,
     lqr_arm2,
     mpc_swing_up,
+    mrac,
     pid_terms,
     pole_placement,
     ziegler_nichols,
@@ -30,6 +31,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         computed_torque.ARM2_LESSON,
         computed_torque.ARM7_LESSON,
         mpc_swing_up.LESSON,
+        mrac.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )
