@@ -7,6 +7,7 @@ from typing import Any
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lessons import (
+    adaptive_arm,
     computed_torque,
     frequency_response,
     impedance_admittance,
@@ -28,6 +29,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         lqr_arm2.LESSON,
         computed_torque.ARM2_LESSON,
         computed_torque.ARM7_LESSON,
+        adaptive_arm.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )
