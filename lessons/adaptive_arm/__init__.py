@@ -38,17 +38,24 @@ error poles at −Λ) on the initial guess, fixed: the same model Slotine–Li s
 
 ## What to try
 1. The default run: Slotine–Li on the exciting trajectory with a 1 kg payload it does not
-   know, its initial guess 30 % off. Within seconds the error drops below a mrad and every
-   inertial θ̂ settles within a few % of MuJoCo's θ; the payload estimate reads 1 kg.
+   know, its initial guess 30 % off. Over the second half of the 30 s run the error stays below
+   a mrad, every inertial θ̂ ends within 5 % of MuJoCo's θ (the damping within 30 %) and the
+   payload estimate within 2 % of 1 kg. What error is left is the 1 ms sample-and-hold: the
+   law with the exact θ and no adaptation does no better.
 2. Compare the table's second row: computed torque with the initial guess, on the same run,
-   keeps an error several times larger.
+   has over a hundred times the error (its wrong model misses the payload's gravity and the
+   joints' damping).
 3. Pick **not_exciting**: the shoulder swings slowly and the elbow holds. The error still
-   converges, but θ̂1 (and the damping) stay far from the truth: nothing in the motion tells
-   them apart.
-4. Set **pick up at** 15 s: the error jumps when the payload appears, then recovers as θ̂
-   moves to the new mass. Live, untick **payload held** to drop it.
-5. Add **sensor noise** and raise γ with projection off: the estimates wander; projection
-   keeps them physical.
+   converges (to a few µrad), but θ̂1 and the damping stay far from the truth: nothing in the
+   motion tells them apart. Holding the arm against gravity still identifies θ3 and θ4 — and so
+   the payload.
+4. Set **pick up at** 10 s: the error jumps when the payload appears (to about 10 mrad), then
+   recovers below 1.5 mrad; the payload estimate moves to the new mass within a second and
+   swings less than 30 % about it (its mean within 10 %) while θ̂2 and the damping
+   re-converge. Live, untick **payload held** to drop it.
+5. Add **sensor noise** (2 mrad), raise log10 γ to 3 and switch **projection** off: within
+   seconds the noise drives some mass or inertia estimate negative. With projection on each
+   stays above a tenth of its guess.
 """
 
 from __future__ import annotations
