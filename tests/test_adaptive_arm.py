@@ -20,7 +20,7 @@ from lab.sim.assets import load_model
 from lessons import LESSONS
 from lessons.adaptive_arm import LESSON, Metrics, Params, payload_marker, sample_scope
 from lessons.adaptive_arm.metrics import tracking
-from lessons.adaptive_arm.model import initial_estimate
+from lessons.adaptive_arm.model import initial_estimate, reference, sines
 from lessons.adaptive_arm.plant import PickUpSimulation, build_simulation
 
 Run = LessonRun[Params, Metrics]
@@ -203,3 +203,17 @@ def test_run_json_has_the_issues_keys_and_a_bad_value_exits_2_in_one_line() -> N
     )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "kd" in bad.stderr and "-3" in bad.stderr
+
+
+@pytest.mark.parametrize("kind", ["exciting", "not_exciting"])
+def test_the_lessons_trajectory_is_lab_trajectories_sines_evaluated_once_per_time(
+    kind: str,
+) -> None:
+    fast, slow = reference(kind), sines(kind)
+    for t in np.linspace(0.0, 40.0, 97):
+        assert np.allclose(fast.position_rad(t), slow.position_rad(t), rtol=0, atol=1e-12)
+        assert np.allclose(fast.velocity_rad_s(t), slow.velocity_rad_s(t), rtol=0, atol=1e-12)
+        assert np.allclose(
+            fast.acceleration_rad_s2(t), slow.acceleration_rad_s2(t), rtol=0, atol=1e-12
+        )
+    assert np.allclose(fast.velocity_rad_s(0.0), 0.0, atol=1e-12), "it starts at rest"

@@ -187,10 +187,71 @@ def initial_estimate(params: Params) -> np.ndarray:
     return np.where(INERTIAL, scale * true_theta(0.0), 0.0)
 
 
-def reference(kind: str) -> Sines:
-    """The trajectory, starting at rest (every phase π/2: q̇_d(0) = 0)."""
+def sines(kind: str) -> Sines:
+    """The trajectory as a :class:`lab.trajectories.Sines`, starting at rest (every phase π/2:
+    q̇_d(0) = 0)."""
     hz, amplitudes = (
         (EXCITING_HZ, EXCITING_RAD) if kind == "exciting" else (NOT_EXCITING_HZ, NOT_EXCITING_RAD)
     )
     a = np.array(amplitudes)
     return Sines(np.array(CENTRE_RAD), a, np.array(hz), np.full(a.shape, math.pi / 2))
+
+
+class SinesAtOnce:
+    """A :class:`Sines` evaluated once per time: q_d, q̇_d and q̈_d share their sines and
+    cosines (the simulation asks for the first two and the controller for the third at the same
+    t), in float arithmetic over the non-zero terms only. A third of the cost of three Sines
+    calls, which matter at 1 kHz.
+
+    Attributes:
+        sines: The trajectory it evaluates.
+    """
+
+    def __init__(self, sines: Sines) -> None:
+        self.sines = sines
+        omega = 2.0 * math.pi * np.asarray(sines.frequencies_hz)
+        phases = (
+            np.zeros(sines.amplitudes_rad.shape) if sines.phases_rad is None else sines.phases_rad
+        )
+        self._terms = [
+            [
+                (float(a), float(w), float(p))
+                for a, w, p in zip(sines.amplitudes_rad[j], omega, phases[j], strict=True)
+                if a != 0.0
+            ]
+            for j in range(len(sines.centre_rad))
+        ]
+        self._centre = sines.centre_rad.tolist()
+        self._t = math.nan
+        self._values = (np.zeros(0), np.zeros(0), np.zeros(0))
+
+    def _at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if t_s != self._t:
+            q, qd, qdd = [], [], []
+            for centre, terms in zip(self._centre, self._terms, strict=True):
+                position, velocity, acceleration = centre, 0.0, 0.0
+                for a, w, p in terms:
+                    angle = w * t_s + p
+                    sine = math.sin(angle)
+                    position += a * sine
+                    velocity += a * w * math.cos(angle)
+                    acceleration -= a * w * w * sine
+                q.append(position)
+                qd.append(velocity)
+                qdd.append(acceleration)
+            self._t, self._values = t_s, (np.array(q), np.array(qd), np.array(qdd))
+        return self._values
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        return self._at(t_s)[0].copy()
+
+    def velocity_rad_s(self, t_s: float) -> np.ndarray:
+        return self._at(t_s)[1].copy()
+
+    def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
+        return self._at(t_s)[2].copy()
+
+
+def reference(kind: str) -> SinesAtOnce:
+    """The lesson's trajectory ``kind`` (see :func:`sines`)."""
+    return SinesAtOnce(sines(kind))
