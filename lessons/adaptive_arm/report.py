@@ -17,27 +17,36 @@ from lessons.adaptive_arm.model import CONTROLLERS, Params
 JOINT_COLORS = ("#1f77b4", "#ff7f0e")
 
 
+#: Short names for the table.
+SHORT_NAMES = {"slotine_li": "slotine_li", "computed_torque_wrong_model": "CT wrong model"}
+
+
 def metrics_text(run: LessonRun[Params, Metrics]) -> str:
+    """Both controllers' errors on the same run and every estimate against its truth."""
     params, metrics = run.params, run.metrics
-    lines = [f"{'controller':28s} {'rms e1':>8s} {'rms e2':>8s} {'max e':>8s}  [mrad, 2nd half]"]
+    lines = ["2nd half [mrad]   rms e1  rms e2   max e"]
     for law in CONTROLLERS:
         tracking = metrics.comparison.get(law, Tracking.not_measured())
         e1, e2 = (1e3 * value for value in tracking.rms_error_per_joint_rad)
         mark = ">" if law == params.controller else " "
-        lines.append(f"{mark} {law:26s} {e1:8.3f} {e2:8.3f} {1e3 * tracking.max_error_rad:8.3f}")
-    if metrics.estimates:
-        lines.append(f"{'parameter':28s} {'θ̂':>8s} {'θ true':>8s} {'error':>8s}")
-        for estimate, label in zip(metrics.estimates, PARAMETER_LABELS, strict=True):
-            lines.append(
-                f"  {label:26s} {estimate.estimate:8.4f} {estimate.true:8.4f} "
-                f"{estimate.error_pct:7.1f}%"
-            )
         lines.append(
-            f"payload from θ̂3: {metrics.payload_estimate_kg:.3f} kg (true "
-            f"{metrics.payload_true_kg:.3f} kg); rms ‖s‖ {metrics.rms_s_rad_s:.2g} rad/s"
+            f"{mark} {SHORT_NAMES[law]:14s} {e1:7.3f} {e2:7.3f} {1e3 * tracking.max_error_rad:7.3f}"
         )
+    if metrics.estimates:
+        lines += ["", "end of run       estimate    true  error"]
+        for estimate, label in zip(metrics.estimates, PARAMETER_LABELS, strict=True):
+            name, unit = label.split(" ")[0], label.split("[")[-1].rstrip("]")
+            lines.append(
+                f"  {name:2s} {unit:11s} {estimate.estimate:8.4f} {estimate.true:7.4f} "
+                f"{estimate.error_pct:5.1f}%"
+            )
+        lines += [
+            f"payload from θ3 est.: {metrics.payload_estimate_kg:.3f} kg",
+            f"  (true {metrics.payload_true_kg:.3f} kg)",
+            f"rms ‖s‖ {metrics.rms_s_rad_s:.2g} rad/s",
+        ]
     if params.trajectory == "not_exciting":
-        lines.append("not exciting: e → 0 while θ̂ need not converge (no PE)")
+        lines += ["not exciting: e → 0 while the", "estimates need not converge (no PE)"]
     passed = sum(challenge.passed for challenge in run.challenges)
     lines.append(f"challenges {passed}/{len(run.challenges)}")
     return "\n".join(lines)
@@ -49,7 +58,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     grid = figure.add_gridspec(
         3,
         2,
-        width_ratios=(1.35, 1.0),
+        width_ratios=(1.45, 1.0),
         hspace=0.12,
         wspace=0.05,
         left=0.075,
@@ -108,6 +117,6 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     text = metrics_text(run)
     if run.diverged and run.result.divergence is not None:
         text = f"diverged: {run.result.divergence.reason}\n" + text
-    text_axes.text(0.02, 0.98, text, va="top", ha="left", fontsize=5.6, family="monospace")
+    text_axes.text(0.02, 0.98, text, va="top", ha="left", fontsize=6.5, family="monospace")
     if not math.isfinite(run.metrics.tracking.rms_error_rad):
         text_axes.set_title("not measured (diverged or too short)", fontsize=7, loc="left")
