@@ -1,7 +1,7 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 7; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 8; comma-separated)
 
 6 and 7 are the soak and load runs (``soak.py``).
 
@@ -50,6 +50,8 @@ REAL_TIME_TARGET = 0.99  # simulated seconds per wall second, every session
 LESSON_RTF_TARGETS = {"computed_torque_arm7": 10.0}  # computed torque on the 7-joint arm
 #: Lessons with a slider → report latency target of their own (p95) [s].
 LESSON_LATENCY_TARGETS_S = {"computed_torque": 0.300, "computed_torque_arm7": 0.300}
+#: The adaptive_arm loop's real-time factor (issue #15): Slotine–Li on arm2 at 1 kHz.
+ADAPTIVE_ARM_RTF_TARGET = 20.0
 
 
 # -- small statistics -------------------------------------------------------------------------
@@ -343,6 +345,53 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
                 f"≥ {target:g}×",
                 med(rtf) >= target,
             )
+
+
+def bench_adaptive_arm(summary: Summary, rounds: int = 5, duration_s: float = 10.0) -> None:
+    """adaptive_arm (issue #15): the real-time factor of its adaptive loop alone (Slotine–Li
+    on arm2, the default run's simulation) and of its graded run (run_lesson: that loop, then
+    computed torque on the same run for the comparison), with raw mj_step interleaved."""
+    import mujoco
+
+    from lab.lesson import run_lesson
+    from lessons.adaptive_arm import LESSON, Params
+    from lessons.adaptive_arm.model import arm_model
+    from lessons.adaptive_arm.plant import build_simulation
+
+    section(f"8. adaptive_arm: the adaptive loop and the graded run (median of {rounds})")
+    model, params = arm_model(), Params()
+    data = mujoco.MjData(model)
+    loop, graded, raw = [], [], []
+    build_simulation(model, params).run(1.0)  # warm-up
+    for _ in range(rounds):
+        simulation = build_simulation(model, params)
+        t0 = time.perf_counter()
+        simulation.run(duration_s)
+        loop.append(duration_s / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        run_lesson(LESSON, params, duration_s=duration_s, model=model)
+        graded.append(duration_s / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, int(duration_s / model.opt.timestep))
+        raw.append(duration_s / (time.perf_counter() - t0))
+    print(
+        f"  adaptive loop RTF {med(loop):.1f}× ({spread(loop, lambda v: f'{v:.1f}')}), graded "
+        f"run {med(graded):.1f}×, raw mj_step {med(raw):.0f}× (loop/raw {med(raw) / med(loop):.1f})"
+    )
+    summary.add(
+        "8. adaptive_arm: RTF of the adaptive loop",
+        f"{med(loop):.1f}×",
+        spread(loop, lambda v: f"{v:.1f}×"),
+        f"≥ {ADAPTIVE_ARM_RTF_TARGET:g}×",
+        med(loop) >= ADAPTIVE_ARM_RTF_TARGET,
+    )
+    summary.add(
+        "8. adaptive_arm: RTF of the graded run (2 loops)",
+        f"{med(graded):.1f}×",
+        spread(graded, lambda v: f"{v:.1f}×"),
+        "—",
+        None,
+    )
 
 
 # -- the server and its client process ----------------------------------------------------------
@@ -732,7 +781,7 @@ def main() -> int:
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4,5,6,7", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4,5,6,7,8", help="which benchmarks, e.g. 1,3")
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
@@ -753,6 +802,7 @@ def main() -> int:
         ("5", bench_lesson_latency),
         ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
         ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
+        ("8", bench_adaptive_arm),
     ]
     for key, bench in steps:
         if key not in chosen:

@@ -101,8 +101,10 @@ class SlotineLi:
         self.theta_min = np.array(theta_min, dtype=float)
         self.scale = np.array(scale, dtype=float)
         self._floor = self.theta_min.tolist()
-        if self.theta_min.shape != (p,) or self.scale.shape != (p,) or np.any(self.scale <= 0):
-            raise LabError(f"theta_min and scale need {p} values, the scales > 0")
+        if p != 6 or self.theta_min.shape != (p,) or self.scale.shape != (p,):
+            raise LabError("theta0, theta_min and scale need the 6 parameters of lab.regressor")
+        if np.any(self.scale <= 0):
+            raise LabError(f"every scale must be > 0, got {self.scale.tolist()}")
         self.geometry = geometry
         self.trajectory = trajectory
         self.dt_s = dt_s
@@ -157,12 +159,21 @@ class SlotineLi:
             add1 - lam * ed1,
             add2 - lam * ed2,
         )
-        theta = self._theta
-        model1 = sum(y * t for y, t in zip(row1, theta, strict=True))
-        model2 = sum(y * t for y, t in zip(row2, theta, strict=True))
+        theta, gamma = self._theta, self._gamma_list
+        # Y θ̂ and θ̂ − h Γ Yᵀ s over the six parameters, unrolled (the loop's overhead costs more).
+        t0, t1, t2, t3, t4, t5 = theta
+        y10, y11, y12, y13, y14, y15 = row1
+        y20, y21, y22, y23, y24, y25 = row2
+        model1 = y10 * t0 + y11 * t1 + y12 * t2 + y13 * t3 + y14 * t4 + y15 * t5
+        model2 = y20 * t0 + y21 * t1 + y22 * t2 + y23 * t3 + y24 * t4 + y25 * t5
+        hs1, hs2 = h * s1, h * s2
         new = [
-            t - h * g * (y1 * s1 + y2 * s2)
-            for t, g, y1, y2 in zip(theta, self._gamma_list, row1, row2, strict=True)
+            t0 - gamma[0] * (y10 * hs1 + y20 * hs2),
+            t1 - gamma[1] * (y11 * hs1 + y21 * hs2),
+            t2 - gamma[2] * (y12 * hs1 + y22 * hs2),
+            t3 - gamma[3] * (y13 * hs1 + y23 * hs2),
+            t4 - gamma[4] * (y14 * hs1 + y24 * hs2),
+            t5 - gamma[5] * (y15 * hs1 + y25 * hs2),
         ]
         if gains.projection:
             new = [t if t > low else low for t, low in zip(new, self._floor, strict=True)]
