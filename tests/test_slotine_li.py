@@ -61,13 +61,18 @@ def test_one_period_is_tau_y_theta_minus_kd_s_and_theta_moves_by_minus_h_gamma_y
     assert np.allclose(command.signals["error"], e), "Slotine and Li's sign: e = q − q_d"
 
 
-def test_lyapunovs_v_falls_and_never_rises_beyond_the_sampling_on_the_real_arm() -> None:
+@pytest.mark.parametrize("projection", [False, True])
+def test_lyapunovs_v_falls_and_never_rises_beyond_the_sampling_on_the_real_arm(
+    projection: bool,
+) -> None:
     """V = ½ sᵀ M s + ½ θ̃ᵀ Γ⁻¹ θ̃ with M from MuJoCo and θ from the loaded model: V̇ ≤ 0 in
-    continuous time; sampled at 1 ms it may rise by a trace (here ≤ 0.2 % of V a period)."""
+    continuous time; sampled at 1 ms it may rise by a trace (here ≤ 0.2 % of V a period). With
+    projection too (the damping starts on its floor, 0): the truth is inside the box."""
     model = load_model("arm2.xml")
     plant = with_payload(model, 1.0)
     theta = true_parameters(plant)
-    law = _law(_guess(), gamma=30.0)
+    floor = np.where(INERTIAL, 0.1 * _guess(), 0.0)
+    law = _law(_guess(), gamma=30.0, projection=projection, floor=floor)
     trajectory = reference("exciting")
     simulation = Simulation(
         model, law, trajectory, initial_q_rad=trajectory.position_rad(0.0) - 0.02
