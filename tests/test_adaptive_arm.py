@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from lab.cli import main
 from lab.controllers.slotine_li import SlotineLi
 from lab.dynamics import believed_model, with_payload
 from lab.lesson import LessonRun, run_lesson
@@ -189,20 +188,20 @@ def test_the_initial_guess_is_exactly_the_model_computed_torque_believes() -> No
     assert np.allclose(initial_estimate(params), expected, rtol=1e-12)
 
 
-def test_run_json_has_the_issues_keys_and_a_bad_value_exits_2_in_one_line() -> None:
-    command = [sys.executable, "-m", "lab", "run", "adaptive_arm", "--duration", "1", "--json"]
-    done = subprocess.run(command, capture_output=True, text=True, check=True)
-    printed = json.loads(done.stdout)
+def test_run_json_has_the_issues_keys_and_a_bad_value_exits_2_in_one_line(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    command = ["run", "adaptive_arm", "--duration", "0.5", "--json"]
+    assert main(command) == 0
+    printed = json.loads(capsys.readouterr().out)
     for key in ("rms_error_rad", "max_error_rad", "estimates", "comparison", "challenges"):
         assert key in printed, f"missing {key}"
     assert set(printed["estimates"][0]) == {"name", "estimate", "true", "error_pct"}
     assert set(printed["comparison"]) == {"slotine_li", "computed_torque_wrong_model"}
     assert printed["diverged"] is False
-    bad = subprocess.run(
-        [*command[:-1], "--set", "kd=-3", "--json"], capture_output=True, text=True
-    )
-    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
-    assert "kd" in bad.stderr and "-3" in bad.stderr
+    assert main([*command[:-1], "--set", "kd=-3", "--json"]) == 2
+    error = capsys.readouterr().err
+    assert len(error.strip().splitlines()) == 1 and "kd" in error and "-3" in error
 
 
 @pytest.mark.parametrize("kind", ["exciting", "not_exciting"])
