@@ -138,9 +138,10 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> PickUpSimulation:
 
 
 def apply_params(simulation: Simulation, params: Params) -> None:
-    """Change a live run in place. The estimate θ̂ carries over unless the controller or its
-    initial guess changed (new gains are set on the running law); a new trajectory starts
-    where its own t = now is; the payload is dropped or picked up at the next period."""
+    """Change a live run in place. The estimate θ̂ carries over unless the controller, its
+    initial guess or the trajectory changed (new gains are set on the running law); a new
+    trajectory is followed from its own value at the current time (the reference may jump);
+    the payload is dropped or picked up at the next control period."""
     if not isinstance(simulation, PickUpSimulation):
         raise LabError("adaptive_arm runs on its own PickUpSimulation")
     old = simulation.lesson_params
