@@ -7,6 +7,7 @@ from typing import Any
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lessons import (
+    adaptive_arm,
     computed_torque,
     frequency_response,
     impedance_admittance,
@@ -32,6 +33,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         computed_torque.ARM7_LESSON,
         mpc_swing_up.LESSON,
         mrac.LESSON,
+        adaptive_arm.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )
