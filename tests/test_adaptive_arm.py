@@ -53,7 +53,8 @@ def _payload_from_theta3(theta3: np.ndarray) -> np.ndarray:
 
 def test_the_lesson_is_registered_after_computed_torque() -> None:
     names = list(LESSONS)
-    assert names.index("adaptive_arm") == names.index("computed_torque_arm7") + 1
+    assert names.index("adaptive_arm") > names.index("computed_torque_arm7"), "it builds on it"
+    assert names.index("adaptive_arm") == names.index("mrac") + 1, "after MRAC on the joint"
 
 
 def test_on_the_exciting_trajectory_the_error_is_below_a_mrad_and_theta_hat_reaches_mujocos_theta(

@@ -83,3 +83,21 @@ def test_the_payload_actions_set_the_payload_each_arm_is_challenged_with() -> No
         assert pick_up.label == f"Pick up {kg:g} kg"
         assert pick_up.changes(Params()) == {"payload_kg": kg}
         assert drop.changes(dataclasses.replace(Params(), payload_kg=kg)) == {"payload_kg": 0.0}
+
+
+def test_adaptive_arms_buttons_pick_the_payload_up_now_and_drop_it() -> None:
+    from lessons.adaptive_arm import LESSON as ADAPTIVE_ARM
+    from lessons.adaptive_arm.plant import PickUpSimulation
+
+    pick_up, drop = ADAPTIVE_ARM.live_actions
+    late = dataclasses.replace(ADAPTIVE_ARM.default_params(), pick_up_at_s=30.0, payload_held=False)
+    simulation = ADAPTIVE_ARM.build_simulation(ADAPTIVE_ARM.load_model(), late)
+    assert isinstance(simulation, PickUpSimulation)
+    simulation.run(0.2)
+    assert not simulation.carrying, "nothing held before the button"
+    picked = dataclasses.replace(late, **pick_up.changes(late))
+    ADAPTIVE_ARM.apply_params(simulation, picked)
+    assert simulation.carrying, "held at once, though the run's pick-up time was 30 s"
+    dropped = dataclasses.replace(picked, **drop.changes(picked))
+    ADAPTIVE_ARM.apply_params(simulation, dropped)
+    assert not simulation.carrying

@@ -64,7 +64,7 @@ import math
 
 import numpy as np
 
-from lab.lesson import Lesson, LiveScope, ScenePath, ScopeSeries
+from lab.lesson import Lesson, LiveAction, LiveScope, ScenePath, ScopeSeries
 from lab.sim.simulation import Simulation
 from lessons.adaptive_arm import report
 from lessons.adaptive_arm.challenges import CHALLENGES
@@ -121,6 +121,27 @@ def payload_marker(simulation: Simulation) -> tuple[ScenePath, ...]:
     return (ScenePath("payload", ring, (230, 60, 40)),)
 
 
+def pick_up_now(params: Params) -> dict[str, object]:
+    """The live "Pick up" button: the payload is held from now on (a pick-up time of 0 s is in
+    the past of any running arm)."""
+    return {"payload_held": True, "pick_up_at_s": 0.0}
+
+
+def drop(params: Params) -> dict[str, object]:
+    """The live "Drop it" button."""
+    return {"payload_held": False}
+
+
+LIVE_ACTIONS = (
+    LiveAction(
+        "Pick up the payload",
+        pick_up_now,
+        "The tool holds the payload now; watch θ̂3 move to its new true value.",
+    ),
+    LiveAction("Drop it", drop, "The payload is dropped; the estimate adapts back."),
+)
+
+
 LESSON: Lesson[Params, Metrics] = Lesson(
     name="adaptive_arm",
     title="Adaptive control: Slotine–Li on the 2-link arm",
@@ -145,5 +166,6 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     camera_look_at=(0.35, 0.0, 0.85),
     scope=SCOPE,
     scene_paths=payload_marker,
+    live_actions=LIVE_ACTIONS,
     divergence_hint="Lower γ or K_D (the sampled loop needs K_D/M·1 ms well below 2), or Λ.",
 )
