@@ -97,7 +97,9 @@ def test_adaptive_arms_buttons_pick_the_payload_up_now_and_drop_it() -> None:
     assert not simulation.carrying, "nothing held before the button"
     picked = dataclasses.replace(late, **pick_up.changes(late))
     ADAPTIVE_ARM.apply_params(simulation, picked)
+    simulation.step()  # (the plant changes at the next control period)
     assert simulation.carrying, "held at once, though the run's pick-up time was 30 s"
     dropped = dataclasses.replace(picked, **drop.changes(picked))
     ADAPTIVE_ARM.apply_params(simulation, dropped)
+    simulation.step()
     assert not simulation.carrying
