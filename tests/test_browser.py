@@ -265,8 +265,12 @@ def test_a_lab_with_a_token_opens_from_its_link_and_keeps_the_token_in_the_addre
             timeout=PAGE_WAIT_S * 1000
         )
         wait_until(lambda: latest_session(lab_server) is not None, PAGE_WAIT_S, "a session")
-        wait_until(lambda: "lesson=pid_terms" in page.url, PAGE_WAIT_S, "the setup's address")
-        assert f"token={token}" in page.url, f"a reload must still open the lab: {page.url}"
+        # (the page's own clock: page.url is only refreshed while Playwright is called)
+        page.wait_for_function(
+            "() => location.search.includes('lesson=pid_terms')", timeout=PAGE_WAIT_S * 1000
+        )
+        address = page.evaluate("location.href")
+        assert f"token={token}" in address, f"a reload must still open the lab: {address}"
         cookies = {c["name"]: c for c in context.cookies()}
         cookie = cookies[f"robot_lab_token_{lab_server.port}"]
         assert cookie["value"] == token and cookie["httpOnly"] and cookie["sameSite"] == "Strict"
