@@ -15,6 +15,7 @@ from r to y the identity (zero steady-state error on the linear model). K comes 
   100·exp(−π ζ/√(1 − ζ²)) %);
 * **LQR** (:func:`lqr`): minimise ``∫ δxᵀ Q δx + δuᵀ R δu dt``; ``K = R⁻¹ Bᵀ P`` with P from the
   Riccati equation ``Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0``. Raising Q/R buys speed with torque.
+  :func:`dlqr` is the same for a sampled model (the discrete Riccati equation).
 
 When only q is measured, a Luenberger observer ``x̂_{k+1} = Φ x̂_k + Γ u_k + L (y_k − C x̂_k)``
 estimates q̇; its error obeys ``e_{k+1} = (Φ − L C) e_k``, so L is pole placement on the dual
@@ -69,12 +70,13 @@ class PolePlacement:
 
 @dataclass(frozen=True)
 class LqrDesign:
-    """A continuous-time LQR design. n states, m inputs.
+    """An LQR design, continuous (:func:`lqr`) or discrete (:func:`dlqr`). n states, m inputs.
 
     Attributes:
-        K: Optimal gain ``R⁻¹ Bᵀ P``, shape (m, n).
+        K: Optimal gain, shape (m, n): ``R⁻¹ Bᵀ P`` (continuous) or
+            ``(R + Bᵀ P B)⁻¹ Bᵀ P A`` (discrete).
         P: Stabilising solution of the algebraic Riccati equation, shape (n, n).
-        closed_loop_poles: ``eig(A − B K)``, shape (n,), sorted.
+        closed_loop_poles: ``eig(A − B K)``, shape (n,), sorted (s-plane or z-plane).
     """
 
     K: FloatArray
@@ -146,12 +148,7 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LqrDesign:
     """
     A_, B_ = _square("A", A), _matrix("B", B)
     _same_rows(A_, "B", B_)
-    n, m = B_.shape
-    Q_, R_ = _symmetric("Q", Q, n), _symmetric("R", R, m)
-    if np.linalg.eigvalsh(Q_).min() < -1e-12 * max(1.0, float(np.abs(Q_).max())):
-        raise DesignError(f"Q must be positive semi-definite; eigenvalues {np.linalg.eigvalsh(Q_)}")
-    if np.linalg.eigvalsh(R_).min() <= 0:
-        raise DesignError(f"R must be positive definite; eigenvalues {np.linalg.eigvalsh(R_)}")
+    Q_, R_ = _weights(Q, R, *B_.shape)
     try:
         P = scipy.linalg.solve_continuous_are(A_, B_, Q_, R_)
     except (ValueError, np.linalg.LinAlgError) as error:
@@ -161,6 +158,44 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LqrDesign:
         ) from None
     K = np.linalg.solve(R_, B_.T @ P)
     return LqrDesign(K, P, _sorted(np.linalg.eigvals(A_ - B_ @ K)))
+
+
+def dlqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LqrDesign:
+    """Discrete LQR: K minimising ``Σ δx_kᵀ Q δx_k + δu_kᵀ R δu_k`` for
+    ``δx_{k+1} = A δx_k + B δu_k`` (as ``control.dlqr``).
+
+    P solves the discrete algebraic Riccati equation
+    ``P = Aᵀ P A − Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A + Q`` (``scipy.linalg.solve_discrete_are``),
+    ``K = (R + Bᵀ P B)⁻¹ Bᵀ P A``; ``closed_loop_poles`` are the z-plane ``eig(A − B K)``.
+    ``δx_0ᵀ P δx_0`` is the optimal cost from ``δx_0``, which makes P the terminal cost that
+    lets a finite-horizon MPC act like this infinite-horizon law.
+
+    Raises:
+        DesignError: shapes do not match, Q is not symmetric positive semi-definite, R is not
+            symmetric positive definite, or no stabilising solution exists.
+    """
+    A_, B_ = _square("A", A), _matrix("B", B)
+    _same_rows(A_, "B", B_)
+    Q_, R_ = _weights(Q, R, *B_.shape)
+    try:
+        P = scipy.linalg.solve_discrete_are(A_, B_, Q_, R_)
+    except (ValueError, np.linalg.LinAlgError) as error:
+        raise DesignError(
+            f"no stabilising discrete LQR solution ({error}); is (A, B) stabilisable and every "
+            "unstable mode weighted in Q?"
+        ) from None
+    K = np.linalg.solve(R_ + B_.T @ P @ B_, B_.T @ P @ A_)
+    return LqrDesign(K, P, _sorted(np.linalg.eigvals(A_ - B_ @ K)))
+
+
+def _weights(Q: ArrayLike, R: ArrayLike, n: int, m: int) -> tuple[FloatArray, FloatArray]:
+    """Q (n × n, symmetric positive semi-definite) and R (m × m, positive definite), checked."""
+    Q_, R_ = _symmetric("Q", Q, n), _symmetric("R", R, m)
+    if np.linalg.eigvalsh(Q_).min() < -1e-12 * max(1.0, float(np.abs(Q_).max())):
+        raise DesignError(f"Q must be positive semi-definite; eigenvalues {np.linalg.eigvalsh(Q_)}")
+    if np.linalg.eigvalsh(R_).min() <= 0:
+        raise DesignError(f"R must be positive definite; eigenvalues {np.linalg.eigvalsh(R_)}")
+    return Q_, R_
 
 
 def observer_gain(
