@@ -12,6 +12,7 @@ from lessons import (
     impedance_admittance,
     lqr,
     lqr_arm2,
+    mpc,
     pid_terms,
     pole_placement,
     ziegler_nichols,
@@ -28,6 +29,7 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         lqr_arm2.LESSON,
         computed_torque.ARM2_LESSON,
         computed_torque.ARM7_LESSON,
+        mpc.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )

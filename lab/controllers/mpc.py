@@ -265,6 +265,7 @@ class ModelPredictiveController(_SampledController):
             Signal("fallback", "1", 1, "1 if the solve failed and the clipped LQR was applied"),
             Signal("torque_bound_active", "1", m, "1 where the input sits at the torque limit"),
             Signal("angle_bound_active", "1", n, "1 where a predicted angle reaches its limit"),
+            Signal("angle_slack", "rad", n, "the largest slack the soft angle bound took"),
             Signal("rate_bound_active", "1", m, "1 where the torque changes at the rate limit"),
             Signal("disturbance_estimate", "N·m", m, "the estimated constant input disturbance"),
         )
@@ -293,7 +294,10 @@ class ModelPredictiveController(_SampledController):
         solution = self._solver.solve(x, x_s, u_s, disturbance, previous)
         self.solution = solution
         if solution.ok:
-            u = solution.first_input
+            # Within OSQP's tolerance of the bounds (~1e-4 N·m): clipped onto them exactly.
+            u = np.clip(solution.first_input, problem.u_min, problem.u_max)
+            if problem.rate_max is not None:
+                u = np.clip(u, previous - problem.rate_max, previous + problem.rate_max)
             x_pred, u_pred = solution.x, solution.u
         else:
             self.fallbacks += 1
@@ -312,6 +316,9 @@ class ModelPredictiveController(_SampledController):
     ) -> dict[str, SignalValue]:
         n, problem = self._n, self._problem
         q_pred = self._q0 + x_pred[:, :n]
+        slack = np.zeros(n)
+        if solution.ok:
+            slack[list(problem.bounded_states)] = np.max(solution.slack, axis=0)
         near = (x_pred[1:, :n] >= problem.x_max - ACTIVE_TOLERANCE) | (
             x_pred[1:, :n] <= problem.x_min + ACTIVE_TOLERANCE
         )
@@ -327,5 +334,6 @@ class ModelPredictiveController(_SampledController):
             "fallback": 0.0 if solution.ok else 1.0,
             "torque_bound_active": self._torque_active(u),
             "angle_bound_active": np.any(near, axis=0).astype(float),
+            "angle_slack": slack,
             "rate_bound_active": rate,
         }

@@ -20,19 +20,24 @@ from lab.mpc.problem import MpcProblem, QpVectors, build_qp, qp_vectors
 
 FloatArray = NDArray[np.float64]
 
-#: OSQP's settings for the MPC: tolerances of 1e-5 with solution polishing (the active set,
-#: once found, is solved exactly), so the first input agrees with the exact QP solution to
-#: ~1e-6 N·m. (1e-6 costs up to 3× the iterations when the active set changes, for nothing.)
+#: OSQP's settings for the MPC: tolerances of 1e-4 with solution polishing (once the active set
+#: is found it is solved exactly, so the first input is exact where no bound is active). The
+#: QP of a stiff design (Q/R = 10⁶) converges slowly when a soft bound is violated, so at most
+#: 4000 iterations (a few ms), then the controller falls back.
 OSQP_SETTINGS = {
     "verbose": False,
-    "eps_abs": 1e-5,
-    "eps_rel": 1e-5,
+    "eps_abs": 1e-4,
+    "eps_rel": 1e-4,
     "polishing": True,
     "max_iter": 4000,
     "warm_starting": True,
 }
-#: OSQP's status values that count as a solution.
-_SOLVED = {int(osqp.SolverStatus.OSQP_SOLVED)}
+#: OSQP's status values that count as a solution: solved, or solved to 10× the tolerances
+#: ("solved inaccurate": within ~1e-3 of the bounds, which the controller then clips onto).
+_SOLVED = {
+    int(osqp.SolverStatus.OSQP_SOLVED),
+    int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
+}
 #: A bound counts as active when the solution is this close to it (in its unit).
 ACTIVE_TOLERANCE = 1e-4
 
@@ -42,8 +47,8 @@ class MpcSolution:
     """One solve's outcome. N steps, nx states, nu inputs, nb bounded states.
 
     Attributes:
-        ok: Whether OSQP solved the QP (``status == "solved"``); if not, the arrays hold
-            whatever OSQP returned (possibly NaN) and must not be applied.
+        ok: Whether OSQP solved the QP (``"solved"`` or ``"solved inaccurate"``); if not, the
+            arrays hold whatever OSQP returned (possibly NaN) and must not be applied.
         status: OSQP's status text (``"solved"``, ``"maximum iterations reached"``, …).
         status_value: OSQP's status code (1 = solved).
         iterations: ADMM iterations.
