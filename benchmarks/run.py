@@ -1,9 +1,9 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 7; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 8; comma-separated)
 
-6 and 7 are the soak and load runs (``soak.py``).
+6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time (``mpc.py``).
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -487,6 +487,7 @@ LESSON_SLIDERS = {
     "frequency_response": "Kp",
     "computed_torque": "Kp",
     "computed_torque_arm7": "Kp",
+    "mpc": "horizon N",
 }
 
 
@@ -726,13 +727,14 @@ def bench_scene(
 
 
 def main() -> int:
+    from mpc import bench_mpc
     from soak import bench_load, bench_soak
 
     # A session's frame loop can queue one last pose after its tab closed (teardown race in
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4,5,6,7", help="which benchmarks, e.g. 1,3")
+    parser.add_argument("--only", default="1,2,3,4,5,6,7,8", help="which benchmarks, e.g. 1,3")
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
@@ -753,6 +755,7 @@ def main() -> int:
         ("5", bench_lesson_latency),
         ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
         ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
+        ("8", bench_mpc),
     ]
     for key, bench in steps:
         if key not in chosen:

@@ -308,3 +308,24 @@ def test_the_sampled_model_is_the_zero_order_hold_of_the_continuous_one_to_its_a
     plant, A, _ = sampled(*PLANTS["joint"])
     exact = scipy.linalg.expm(plant.A * PERIOD_S)
     assert np.allclose(A, exact, atol=2e-3), "MuJoCo's 10-step map ≈ e^{A h}"
+
+
+def test_the_terminal_cost_is_what_the_lqr_law_still_pays_from_x_n() -> None:
+    _, A, B = sampled(*PLANTS["arm2"])
+    Q, R = weights(*B.shape)
+    design = dlqr(A, B, Q, R)
+    x0 = np.array([0.05, -0.02, 0.3, 0.1])
+    x, paid = x0, 0.0
+    for _ in range(5000):  # the closed loop decays well within 50 s
+        u = -design.K @ x
+        paid += float(x @ Q @ x + u @ R @ u)
+        x = A @ x + B @ u
+    assert paid == pytest.approx(float(x0 @ design.P @ x0), rel=1e-9)
+
+
+def test_hard_bounds_that_contradict_each_other_are_a_typed_infeasible_outcome() -> None:
+    problem = small_constrained_problem(rate=True)
+    # The last input was 30 N·m and may change by 0.8 per period: |u| ≤ 2 cannot be reached.
+    solution = OsqpMpc(problem).solve(np.zeros(2), u_previous=np.array([30.0]))
+    assert not solution.ok
+    assert "infeasible" in solution.status

@@ -97,9 +97,9 @@ def _draw_solve_times(axes: Axes, run: LessonRun[Params, Metrics]) -> None:
         axes.set_yscale("log")
         axes.set_ylim(max(1e-3, 0.5 * float(times.min())) if times.size else 1e-2, 3 * period_ms)
     axes.set_title(
-        f"MPC solve [ms]: median {outcome.solve_time_median_ms:.2f}, p99 "
-        f"{outcome.solve_time_p99_ms:.2f}, max {outcome.solve_time_max_ms:.1f} vs period "
-        f"{period_ms:g} (dotted); fallbacks {outcome.fallbacks}",
+        f"MPC solve time per step [ms] against the {period_ms:g} ms period (dotted)\n"
+        f"median {outcome.solve_time_median_ms:.2f}, p99 {outcome.solve_time_p99_ms:.2f}, "
+        f"max {outcome.solve_time_max_ms:.1f}; fallbacks {outcome.fallbacks}",
         fontsize=7,
         loc="left",
     )
@@ -127,13 +127,17 @@ def _draw_sweep(axes: Axes, run: LessonRun[Params, Metrics]) -> None:
     violation = [1e3 * point.max_angle_violation_rad for point in sweep]
     axes.plot(horizons, cost, color=COLORS["mpc"], marker="o", markersize=3, label="cost")
     axes.set_xscale("log")
+    axes.set_xticks(horizons, [str(n) for n in horizons])
+    axes.minorticks_off()
     axes.set_ylabel("closed-loop cost", fontsize=8, color=COLORS["mpc"])
     twin = axes.twinx()
     twin.plot(horizons, violation, color=LIMIT_COLOR, marker="s", markersize=3)
     twin.set_ylabel("past the limit [mrad]", fontsize=8, color=LIMIT_COLOR)
     twin.tick_params(labelsize=7)
     axes.axvline(run.params.horizon_steps, color="#777777", linewidth=0.8)
-    axes.set_title("horizon sweep (grey: this N)", fontsize=8, loc="left")
+    axes.set_title(
+        "horizon sweep: cost (blue), past the limit (red); grey: this N", fontsize=7, loc="left"
+    )
     _small(axes)
 
 
