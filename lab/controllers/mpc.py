@@ -50,7 +50,8 @@ class MpcDesign:
         lqr: The discrete LQR on (A, B, Q, R): K and the terminal cost P.
         horizon_steps: N.
         torque_limit_nm: |τ| ≤ this, each motor [N·m].
-        angle_limit_rad: |q_j| ≤ this, each joint, soft [rad] (inf = none).
+        angle_limit_rad: |q_j| ≤ this for each bounded joint, soft [rad] (inf = none).
+        bounded_joints: The joints whose angle is bounded (the lessons: the first).
         rate_limit_nm_s: |τ̇| ≤ this [N·m/s]; None = none.
         disturbance_gain: λ of the disturbance estimate, per period.
     """
@@ -67,6 +68,7 @@ class MpcDesign:
     angle_limit_rad: float
     rate_limit_nm_s: float | None
     disturbance_gain: float
+    bounded_joints: tuple[int, ...] = (0,)
 
     @property
     def n_joints(self) -> int:
@@ -74,8 +76,8 @@ class MpcDesign:
 
     def problem(self) -> MpcProblem:
         """The MPC problem in deviations from (q0, τ0)."""
-        q0, tau0, n = self.plant.q0, self.plant.tau0, self.n_joints
-        limit = self.angle_limit_rad
+        q0, tau0 = self.plant.q0, self.plant.tau0
+        limit, bounded = self.angle_limit_rad, list(self.bounded_joints)
         rate = None
         if self.rate_limit_nm_s is not None:
             rate = np.full(tau0.size, self.rate_limit_nm_s * self.period_s)
@@ -88,9 +90,9 @@ class MpcDesign:
             self.horizon_steps,
             u_min=-self.torque_limit_nm - tau0,
             u_max=self.torque_limit_nm - tau0,
-            bounded_states=tuple(range(n)),
-            x_min=-limit - q0,
-            x_max=limit - q0,
+            bounded_states=self.bounded_joints,
+            x_min=-limit - q0[bounded],
+            x_max=limit - q0[bounded],
             rate_max=rate,
         )
 
@@ -105,6 +107,7 @@ def mpc_design(
     angle_limit_rad: float = math.inf,
     rate_limit_nm_s: float | None = None,
     disturbance_gain: float = 0.3,
+    bounded_joints: tuple[int, ...] = (0,),
 ) -> MpcDesign:
     """Sample ``plant`` at ``period_s`` and solve the discrete LQR (see :class:`MpcDesign`)."""
     if not torque_limit_nm > 0 or not angle_limit_rad > 0:
@@ -132,6 +135,7 @@ def mpc_design(
         angle_limit_rad,
         rate_limit_nm_s,
         disturbance_gain,
+        bounded_joints,
     )
 
 
@@ -315,13 +319,16 @@ class ModelPredictiveController(_SampledController):
         u_pred: FloatArray,
     ) -> dict[str, SignalValue]:
         n, problem = self._n, self._problem
+        bounded = list(problem.bounded_states)
         q_pred = self._q0 + x_pred[:, :n]
-        slack = np.zeros(n)
+        slack, active = np.zeros(n), np.zeros(n)
         if solution.ok:
-            slack[list(problem.bounded_states)] = np.max(solution.slack, axis=0)
-        near = (x_pred[1:, :n] >= problem.x_max - ACTIVE_TOLERANCE) | (
-            x_pred[1:, :n] <= problem.x_min + ACTIVE_TOLERANCE
+            slack[bounded] = np.max(solution.slack, axis=0)
+        predicted = x_pred[1:, bounded]
+        near = (predicted >= problem.x_max - ACTIVE_TOLERANCE) | (
+            predicted <= problem.x_min + ACTIVE_TOLERANCE
         )
+        active[bounded] = np.any(near, axis=0)
         rate = np.zeros(u.size)
         if problem.rate_max is not None:
             rate = (np.abs(u - u_previous) >= problem.rate_max - ACTIVE_TOLERANCE).astype(float)
@@ -333,7 +340,7 @@ class ModelPredictiveController(_SampledController):
             "osqp_iterations": float(solution.iterations),
             "fallback": 0.0 if solution.ok else 1.0,
             "torque_bound_active": self._torque_active(u),
-            "angle_bound_active": np.any(near, axis=0).astype(float),
+            "angle_bound_active": active,
             "angle_slack": slack,
             "rate_bound_active": rate,
         }
