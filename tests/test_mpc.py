@@ -329,3 +329,13 @@ def test_hard_bounds_that_contradict_each_other_are_a_typed_infeasible_outcome()
     solution = OsqpMpc(problem).solve(np.zeros(2), u_previous=np.array([30.0]))
     assert not solution.ok
     assert "infeasible" in solution.status
+
+
+def test_a_path_target_that_stands_still_is_the_steady_state_target() -> None:
+    _, A, B = sampled(*PLANTS["joint"])
+    problem, _ = unconstrained(A, B, 6)
+    x_s, u_s = SteadyStateTarget(A, B, np.array([[1.0, 0.0]])).solve(np.array([0.05]), [0.2])
+    still = qp_vectors(problem, [0.0, 0.1], np.tile(x_s, (7, 1)), np.tile(u_s, (6, 1)), [0.2])
+    held = qp_vectors(problem, [0.0, 0.1], x_s, u_s, [0.2])
+    for a, b in zip(still, held, strict=True):
+        assert np.array_equal(a, b)

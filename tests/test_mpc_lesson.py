@@ -20,6 +20,7 @@ from lab.lesson import LessonRun, run_lesson
 from lab.plots import new_figure
 from lab.plots.render import figure_to_rgb
 from lab.sim.assets import load_model
+from lab.trajectories import Quintic
 from lessons.mpc import LESSON, Params, challenges, live
 from lessons.mpc.metrics import (
     Metrics,
@@ -359,3 +360,50 @@ def test_bad_values_exit_2_with_one_line_naming_the_value(setting: str, message:
 def test_a_fractional_horizon_is_a_lab_error() -> None:
     with pytest.raises(LabError, match="2.5"):
         build_simulation(load_model("joint.xml"), dataclasses.replace(Params(), horizon_steps=2.5))
+
+
+def test_with_a_preview_of_a_quintic_mpc_follows_it_closer_than_holding_its_set_point() -> None:
+    params = dataclasses.replace(Params(), angle_max_rad=3.0, disturbance_nm=0.0)
+    quintic = Quintic(np.array([0.0]), np.array([1.2]), duration_s=0.8, start_time_s=0.1)
+    errors = {}
+    for name, preview in (("preview", quintic), ("set-point", None)):
+        simulation = build_simulation(LESSON.load_model(), params)
+        design = controller_of(params).design
+        simulation.controller = ModelPredictiveController(design, 1e-3, preview=preview)
+        simulation.reference = quintic
+        trace = simulation.run(1.2).trace
+        errors[name] = float(np.sqrt(np.mean((trace.q_ref[:, 0] - trace.q[:, 0]) ** 2)))
+    assert errors["preview"] < 0.05 * errors["set-point"], (
+        f"seeing the trajectory ahead should cut the RMS error: {errors}"
+    )
+    controller = ModelPredictiveController(controller_of(params).design, 1e-3, preview=quintic)
+    path = controller.reference_path(0.5, np.zeros(1))
+    assert path is not None
+    x_ref, u_ref = path
+    times = 0.5 + 0.01 * np.arange(31)
+    expected = [quintic.position_rad(t)[0] for t in times]
+    assert np.allclose(x_ref[:, 0] + controller.design.plant.q0[0], expected)
+    A, B = controller.design.A, controller.design.B
+    assert np.allclose(x_ref[1:], x_ref[:-1] @ A.T + u_ref @ B.T, atol=1e-4), (
+        "u_ref makes the model follow x_ref (to what B's range allows)"
+    )
+
+
+def test_the_lessons_quintic_reference_is_previewed_by_mpc_and_tracked_closer_than_by_lqr() -> None:
+    params = dataclasses.replace(Params(), reference="quintic", disturbance_nm=0.0)
+    errors = {}
+    for name in ("mpc", "lqr_clipped"):
+        simulation = build_simulation(
+            LESSON.load_model(), dataclasses.replace(params, controller=name)
+        )
+        assert isinstance(simulation.reference, Quintic)
+        if name == "mpc":
+            controller = simulation.controller
+            assert isinstance(controller, ModelPredictiveController)
+            assert controller.preview is simulation.reference
+        trace = simulation.run(1.0).trace
+        errors[name] = float(np.max(np.abs(trace.q_ref[:, 0] - trace.q[:, 0])))
+    assert errors["mpc"] < 0.05 * errors["lqr_clipped"], f"over twenty times closer: {errors}"
+    assert 0.08 < errors["lqr_clipped"] < 0.13, "the clipped LQR lags by ~0.1 rad at the worst"
+    LESSON.new_step(simulation, params)  # type: ignore[misc]
+    assert isinstance(simulation.reference, Quintic), "the new step is a quintic too"

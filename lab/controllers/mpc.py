@@ -9,7 +9,9 @@ d̂ and the steady state (x_s, u_s) that holds the reference against it
 * :class:`ClippedLqr`: ``u = u_s − K (x − x_s)`` (K from :func:`~lab.state_feedback_design.dlqr`),
   then clipped to the torque (and rate) limit. It does not know the angle limit.
 * :class:`ModelPredictiveController`: the first input of the QP over N periods
-  (:mod:`lab.mpc`), which knows the torque, angle and rate limits. If OSQP fails (maximum
+  (:mod:`lab.mpc`), which knows the torque, angle and rate limits. Given a ``preview`` (a
+  trajectory, :mod:`lab.trajectories`) it follows the reference over the whole horizon
+  instead of holding the set-point the observation carries. If OSQP fails (maximum
   iterations, infeasible) it applies the clipped LQR input instead: the stated safe input.
   ``fallbacks`` counts those instants; nothing raises.
 
@@ -24,6 +26,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +39,20 @@ from lab.mpc.solver import ACTIVE_TOLERANCE, MpcSolution, OsqpMpc
 from lab.state_feedback_design import LqrDesign, dlqr
 
 FloatArray = NDArray[np.float64]
+
+
+class Preview(Protocol):
+    """Where MPC reads the reference over its horizon: any :class:`lab.sim.reference.Reference`
+    is one, e.g. a :class:`lab.trajectories.Quintic` (declared here, so that the controllers do
+    not import the simulation layer above them)."""
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        """r(t) [rad], shape (n,)."""
+        ...
+
+    def velocity_rad_s(self, t_s: float) -> np.ndarray:
+        """ṙ(t) [rad/s], shape (n,)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -250,12 +267,24 @@ class ModelPredictiveController(_SampledController):
 
     Args:
         design: The sampled design. dt_s: The simulation's control period [s].
+        preview: The reference over the horizon (see :meth:`reference_path`), or None.
         osqp_settings: Overrides of :data:`lab.mpc.solver.OSQP_SETTINGS` (a test sets
             ``max_iter=1`` to make every solve fail).
     """
 
-    def __init__(self, design: MpcDesign, dt_s: float, **osqp_settings: object) -> None:
+    def __init__(
+        self,
+        design: MpcDesign,
+        dt_s: float,
+        *,
+        preview: Preview | None = None,
+        **osqp_settings: object,
+    ) -> None:
         super().__init__(design, dt_s)
+        #: The reference over the coming horizon (a trajectory), or None: the set-point the
+        #: observation carries is held over the horizon.
+        self.preview = preview
+        self._B_pinv = np.linalg.pinv(design.B)
         self._problem = design.problem()
         self._solver = OsqpMpc(self._problem, **osqp_settings)
         N, n, m = design.horizon_steps, self._n, self._tau0.size
@@ -279,9 +308,38 @@ class ModelPredictiveController(_SampledController):
 
     def reset(self) -> None:
         super().reset()
+        self._now_s = 0.0
         self.fallbacks = 0
         #: The latest solve (None before the first).
         self.solution: MpcSolution | None = None
+
+    def reference_path(
+        self, t_s: float, disturbance: FloatArray
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """The preview's states and inputs over the horizon (deviations), or None without one.
+
+        ``x_ref,k = [r(t + k h) − q0, ṙ(t + k h)]`` for k = 0 … N, and the input that makes the
+        model follow it, ``u_ref,k = B⁺ (x_ref,k+1 − A x_ref,k) − d̂`` (for a constant r this is
+        the steady state u_s).
+        """
+        if self.preview is None:
+            return None
+        h, N = self.design.period_s, self.design.horizon_steps
+        times = t_s + h * np.arange(N + 1)
+        x_ref = np.array(
+            [
+                np.concatenate(
+                    [self.preview.position_rad(t) - self._q0, self.preview.velocity_rad_s(t)]
+                )
+                for t in times
+            ]
+        )
+        u_ref = (x_ref[1:] - x_ref[:-1] @ self.design.A.T) @ self._B_pinv.T - disturbance
+        return x_ref, u_ref
+
+    def compute(self, observation: Observation) -> Command:
+        self._now_s = observation.t_s
+        return super().compute(observation)
 
     def _plan(
         self,
@@ -295,7 +353,9 @@ class ModelPredictiveController(_SampledController):
         problem = self._problem
         if u_previous is None and problem.rate_max is not None:
             previous = np.clip(u_s - self.design.lqr.K @ (x - x_s), problem.u_min, problem.u_max)
-        solution = self._solver.solve(x, x_s, u_s, disturbance, previous)
+        path = self.reference_path(self._now_s, disturbance)
+        x_target, u_target = (x_s, u_s) if path is None else path
+        solution = self._solver.solve(x, x_target, u_target, disturbance, previous)
         self.solution = solution
         if solution.ok:
             # Within OSQP's tolerance of the bounds (~1e-4 N·m): clipped onto them exactly.

@@ -201,20 +201,22 @@ def qp_vectors(
 
     Args:
         x0: The measured (estimated) state x̂, shape (nx,).
-        x_target, u_target: The steady state (x_s, u_s) the cost is measured from.
+        x_target, u_target: What the cost is measured from: a steady state (x_s, u_s), shapes
+            (nx,), (nu,), or a trajectory to follow, shapes (N + 1, nx), (N, nu).
         disturbance: d, an input disturbance held over the horizon, shape (nu,) (default 0).
         u_previous: The input applied over the last period, shape (nu,): the rate bound's start
             (default 0; unused without a rate bound).
     """
     N, nu = problem.horizon_steps, problem.n_inputs
-    x_s, u_s = np.asarray(x_target, dtype=float), np.asarray(u_target, dtype=float)
+    x_s = np.broadcast_to(np.asarray(x_target, dtype=float), (N + 1, problem.n_states))
+    u_s = np.broadcast_to(np.asarray(u_target, dtype=float), (N, nu))
     d = np.zeros(nu) if disturbance is None else np.asarray(disturbance, dtype=float)
     slack_cost = np.full(problem.n_slacks, problem.slack_linear_penalty)
     h = np.concatenate(
         [
-            np.tile(-2.0 * problem.Q @ x_s, N),
-            -2.0 * problem.P @ x_s,
-            np.tile(-2.0 * problem.R @ u_s, N),
+            (-2.0 * x_s[:N] @ problem.Q).ravel(),  # Q, P, R are symmetric
+            -2.0 * problem.P @ x_s[N],
+            (-2.0 * u_s @ problem.R).ravel(),
             slack_cost,
         ]
     )

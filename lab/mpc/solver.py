@@ -23,7 +23,7 @@ FloatArray = NDArray[np.float64]
 #: OSQP's settings for the MPC: tolerances of 1e-4 with solution polishing (once the active set
 #: is found it is solved exactly, so the first input is exact where no bound is active). The
 #: QP of a stiff design (Q/R = 10⁶) converges slowly when a soft bound is violated, so at most
-#: 4000 iterations (a few ms), then the controller falls back.
+#: 4000 iterations (~30 ms on this machine), then the controller falls back.
 OSQP_SETTINGS = {
     "verbose": False,
     "eps_abs": 1e-4,

@@ -65,7 +65,8 @@ away from q0 (it is a disturbance too). This is the disturbance-model scheme (Mu
 Badgwell; Pannocchia & Rawlings), not integral action. The clipped LQR uses the same
 estimate and target, so the comparison isolates the constraints.
 
-**Solver failure.** If OSQP does not return "solved" (maximum iterations, infeasible), the
+**Solver failure.** If OSQP returns no solution ("solved", or "solved inaccurate": within 10×
+its tolerances) but stops at its 4000-iteration limit or finds the problem infeasible, the
 controller applies the clipped LQR input, the stated safe input, and counts a fallback
 (`fallbacks` in the JSON). Nothing stops the arm.
 
@@ -101,6 +102,11 @@ at `mpc_rate_hz` (every round(1000 / rate) ms).
    controller (offset-free); the trace's `disturbance_estimate` settles on it.
 6. Raise N to 100 and watch the solve times against the period; lower the MPC rate to 50 Hz.
 7. Set a torque-rate limit of 200 N·m/s: MPC plans the ramps, the clipped LQR only clips them.
+8. Set `reference` = `quintic`: the target is reached along a 0.6 s quintic (`lab.trajectories`).
+   MPC previews it over its horizon, aiming at `x_ref,k = [r(t + k h), ṙ(t + k h)]` with the
+   input `u_ref,k = B⁺ (x_ref,k+1 − A x_ref,k) − d̂` that makes the model follow it, and tracks it
+   more than twenty times closer than the clipped LQR (about 2 mrad against 0.1 rad at the
+   worst), which sees only the reference's present value.
 
 ## The 2-link arm (`plant` = `arm2`)
 The shoulder steps from hanging to `target_rad` while the elbow is held straight; the angle

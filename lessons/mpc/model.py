@@ -6,10 +6,12 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from lab.controllers.base import Controller
 from lab.controllers.mpc import ClippedLqr, ModelPredictiveController, MpcDesign, mpc_design
 from lab.errors import LabError
 from lab.linearization import linearize
@@ -17,8 +19,9 @@ from lab.parameters import choice, slider, toggle
 from lab.sim.assets import load_model
 from lab.sim.disturbances import TorqueStep
 from lab.sim.divergence import DivergenceLimits
-from lab.sim.reference import StepReference
+from lab.sim.reference import Reference, StepReference
 from lab.sim.simulation import Simulation, SimulationConfig
+from lab.trajectories import Quintic
 
 #: The reference of the first joint steps from its start to ``target_rad`` at this time [s].
 STEP_TIME_S = 0.1
@@ -33,6 +36,9 @@ CONTROL_RATE_HZ = 1000.0
 LOST_CONTROL = DivergenceLimits(max_abs_error_rad=2 * math.pi)
 CONTROLLERS = ("mpc", "lqr_clipped")
 PLANTS = ("joint", "arm2")
+REFERENCES = ("step", "quintic")
+#: The quintic reference moves from the start to the target in this long [s].
+QUINTIC_DURATION_S = 0.6
 
 
 @dataclass(frozen=True)
@@ -159,6 +165,15 @@ class Params:
         help="|dτ/dt| each motor may change at (0 = none): a hard bound for MPC, a clip for LQR",
         group="Limits",
     )
+    reference: str = choice(
+        "step",
+        REFERENCES,
+        label="reference",
+        help=f"A step at {STEP_TIME_S:g} s, or a quintic from {STEP_TIME_S:g} s lasting "
+        f"{QUINTIC_DURATION_S:g} s, which MPC previews over its horizon (the clipped LQR sees "
+        "only its current value)",
+        group="Scenario",
+    )
     target_rad: float = slider(
         1.2,
         low=-1.5,
@@ -282,7 +297,7 @@ def _design(
 
 
 def controller_of(
-    params: Params, horizon_steps: int | None = None, **osqp_settings: object
+    params: Params, horizon_steps: int | None = None, **osqp_settings: Any
 ) -> ModelPredictiveController | ClippedLqr:
     """The chosen controller on the design, called every 1 ms."""
     design = design_of(params, horizon_steps)
@@ -303,8 +318,25 @@ def config_of(params: Params) -> SimulationConfig:
     )
 
 
+def reference_between(
+    params: Params, start: np.ndarray, end: np.ndarray, time_s: float
+) -> StepReference | Quintic:
+    """The reference from ``start`` to ``end`` beginning at ``time_s``: a step or a quintic."""
+    if params.reference == "quintic":
+        return Quintic(start, end, QUINTIC_DURATION_S, time_s)
+    return StepReference(start, end, time_s)
+
+
+def with_reference(controller: Controller, reference: Reference) -> Controller:
+    """MPC previews a quintic over its horizon (a step it takes as the set-point it is)."""
+    if isinstance(controller, ModelPredictiveController) and isinstance(reference, Quintic):
+        controller.preview = reference
+    return controller
+
+
 def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
-    """The plant at rest at its start; the first joint's reference steps at STEP_TIME_S.
+    """The plant at rest at its start; the first joint's reference steps (or starts its
+    quintic) at STEP_TIME_S.
 
     ``model`` is the lesson's (the joint); the arm's own model is used for ``plant="arm2"``.
     """
@@ -312,8 +344,9 @@ def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
     if model.nu != len(plant.start_rad):
         model = asset_model(plant.model_file)
     start, stepped = targets(params)
-    reference = StepReference(start, stepped, STEP_TIME_S)
-    return Simulation(model, controller_of(params), reference, config_of(params), start)
+    reference = reference_between(params, start, stepped, STEP_TIME_S)
+    controller = with_reference(controller_of(params), reference)
+    return Simulation(model, controller, reference, config_of(params), start)
 
 
 def live_params(simulation: Simulation, params: Params) -> Params:
@@ -328,13 +361,13 @@ def apply_params(simulation: Simulation, params: Params) -> None:
     params = live_params(simulation, params)
     start, stepped = targets(params)
     reference = simulation.reference
-    at_start = np.allclose(reference.position_rad(simulation.time_s), start)
-    simulation.controller = controller_of(params)
+    now = simulation.time_s
+    if not np.allclose(reference.position_rad(now + 10.0), start):
+        reference = reference_between(params, reference.position_rad(now), stepped, now)
+    simulation.reference = reference
+    simulation.controller = with_reference(controller_of(params), reference)
     simulation.config = config_of(params)
     simulation.initial_q_rad = start.copy()
-    if not at_start:
-        now = simulation.time_s
-        simulation.reference = StepReference(reference.position_rad(now), stepped, now)
 
 
 def new_step(simulation: Simulation, params: Params) -> None:
@@ -344,4 +377,5 @@ def new_step(simulation: Simulation, params: Params) -> None:
     now = simulation.time_s
     current = simulation.reference.position_rad(now)
     destination = start if np.allclose(current, stepped) else stepped
-    simulation.reference = StepReference(current, destination, now)
+    simulation.reference = reference_between(params, current, destination, now)
+    with_reference(simulation.controller, simulation.reference)
