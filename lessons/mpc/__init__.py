@@ -35,8 +35,8 @@ hold log10 of each, in 1/rad², s²/rad² and 1/(N·m)².
 **Why the terminal cost P.** P solves the discrete Riccati equation
 `P = Aᵀ P A − Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A + Q` (`lab.state_feedback_design.dlqr`): x_Nᵀ P x_N
 is exactly the cost the LQR law would still pay from x_N to the end of time. So the N-step
-problem with P is the infinite-horizon problem, cut at N, with the tail priced correctly; a
-short horizon does not make MPC short-sighted about the cost, only about the constraints
+problem with P is the infinite-horizon problem cut at N, its tail priced at what the LQR law
+would pay (exactly, when no bound is active after N); a short horizon does not make MPC short-sighted about the cost, only about the constraints
 (it cannot see a limit more than N periods ahead).
 
 **Why unconstrained MPC equals LQR.** With no bound active the QP is the finite-horizon LQR
