@@ -99,5 +99,9 @@ def bench_mpc(summary: Any) -> None:
         f"comparison and the horizon sweep {ms(med(graded))}"
     )
     summary.add(
-        "8. mpc: RTF (simulation)", f"{med(rtf):.1f}×", spread(rtf, str), "≥ 1×", med(rtf) >= 1
+        "8. mpc: RTF (simulation)",
+        f"{med(rtf):.1f}×",
+        spread(rtf, lambda v: f"{v:.1f}×"),
+        "≥ 1×",
+        med(rtf) >= 1,
     )
