@@ -1,9 +1,11 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 8; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 11; comma-separated)
 
-6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time (``mpc.py``).
+6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time per step
+(``mpc.py``); 9 is the swing-up NMPC's solve time per step; 10 is one student's lab, CPU and
+memory (``per_student.py``); 11 is the adaptive_arm loop's speed.
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -47,9 +49,14 @@ LATENCY_P95_TARGET_S = 0.150
 SCENE_RATE_TARGET_HZ = 30.0
 REAL_TIME_TARGET = 0.99  # simulated seconds per wall second, every session
 #: Lessons with a real-time-factor target of their own (headless run_lesson, recording on).
-LESSON_RTF_TARGETS = {"computed_torque_arm7": 10.0}  # computed torque on the 7-joint arm
+LESSON_RTF_TARGETS = {
+    "computed_torque_arm7": 10.0,  # computed torque on the 7-joint arm
+    "mrac": 10.0,  # MRAC on the joint (issue #15), a pure-Python adaptive law at 1 kHz
+}
 #: Lessons with a slider → report latency target of their own (p95) [s].
 LESSON_LATENCY_TARGETS_S = {"computed_torque": 0.300, "computed_torque_arm7": 0.300}
+#: The adaptive_arm loop's real-time factor (issue #15): Slotine–Li on arm2 at 1 kHz.
+ADAPTIVE_ARM_RTF_TARGET = 20.0
 
 
 # -- small statistics -------------------------------------------------------------------------
@@ -345,6 +352,53 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
             )
 
 
+def bench_adaptive_arm(summary: Summary, rounds: int = 5, duration_s: float = 10.0) -> None:
+    """adaptive_arm (issue #15): the real-time factor of its adaptive loop alone (Slotine–Li
+    on arm2, the default run's simulation) and of its graded run (run_lesson: that loop, then
+    computed torque on the same run for the comparison), with raw mj_step interleaved."""
+    import mujoco
+
+    from lab.lesson import run_lesson
+    from lessons.adaptive_arm import LESSON, Params
+    from lessons.adaptive_arm.model import arm_model
+    from lessons.adaptive_arm.plant import build_simulation
+
+    section(f"11. adaptive_arm: the adaptive loop and the graded run (median of {rounds})")
+    model, params = arm_model(), Params()
+    data = mujoco.MjData(model)
+    loop, graded, raw = [], [], []
+    build_simulation(model, params).run(1.0)  # warm-up
+    for _ in range(rounds):
+        simulation = build_simulation(model, params)
+        t0 = time.perf_counter()
+        simulation.run(duration_s)
+        loop.append(duration_s / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        run_lesson(LESSON, params, duration_s=duration_s, model=model)
+        graded.append(duration_s / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data, int(duration_s / model.opt.timestep))
+        raw.append(duration_s / (time.perf_counter() - t0))
+    print(
+        f"  adaptive loop RTF {med(loop):.1f}× ({spread(loop, lambda v: f'{v:.1f}')}), graded "
+        f"run {med(graded):.1f}×, raw mj_step {med(raw):.0f}× (loop/raw {med(raw) / med(loop):.1f})"
+    )
+    summary.add(
+        "11. adaptive_arm: RTF of the adaptive loop",
+        f"{med(loop):.1f}×",
+        spread(loop, lambda v: f"{v:.1f}×"),
+        f"≥ {ADAPTIVE_ARM_RTF_TARGET:g}×",
+        med(loop) >= ADAPTIVE_ARM_RTF_TARGET,
+    )
+    summary.add(
+        "11. adaptive_arm: RTF of the graded run (2 loops)",
+        f"{med(graded):.1f}×",
+        spread(graded, lambda v: f"{v:.1f}×"),
+        "—",
+        None,
+    )
+
+
 # -- the server and its client process ----------------------------------------------------------
 
 
@@ -488,6 +542,7 @@ LESSON_SLIDERS = {
     "computed_torque": "Kp",
     "computed_torque_arm7": "Kp",
     "mpc": "horizon N",
+    "mrac": "ω_m",
 }
 
 
@@ -726,15 +781,66 @@ def bench_scene(
         )
 
 
+# -- benchmark 9: the swing-up NMPC's solve time per step -------------------------------------
+
+#: (torque limit [N·m], horizon steps) of the swing-up runs timed; 20 Hz, the lesson's 6 s.
+SWING_UP_CASES = ((2.5, 20.0), (2.5, 40.0), (1.5, 60.0), (2.5, 100.0))
+
+
+def bench_swing_up(summary: Summary, rounds: int = 3) -> None:
+    """``mpc_swing_up``: each IPOPT solve's wall time against the MPC period (the simulation
+    waits for a late one), and the run's real-time factor, per horizon."""
+    import dataclasses
+
+    from lab.lesson import run_lesson
+    from lessons.mpc_swing_up import LESSON
+
+    section(f"9. Swing-up NMPC (CasADi/IPOPT): solve time per step ({rounds} runs each)")
+    model = LESSON.load_model()
+    for limit_nm, steps in SWING_UP_CASES:
+        params = dataclasses.replace(
+            LESSON.default_params(), torque_limit_nm=limit_nm, horizon_steps=steps
+        )
+        times_ms: list[float] = []
+        rtf: list[float] = []
+        outcome = ""
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            run = run_lesson(LESSON, params, model=model)
+            rtf.append(LESSON.duration_s / (time.perf_counter() - t0))
+            trace = run.result.trace
+            solved = trace.signals["solved"][:, 0] > 0
+            times_ms += (1000 * trace.signals["solve_time_s"][solved, 0]).tolist()
+            outcome = run.metrics.message
+        period_ms = run.metrics.solve.period_ms
+        p99 = pct(times_ms, 99)
+        overruns = sum(t > period_ms for t in times_ms)
+        print(
+            f"  τ_max {limit_nm:g} N·m, N = {steps:.0f}: solve median {med(times_ms):.1f} ms, "
+            f"p99 {p99:.1f} ms, max {max(times_ms):.1f} ms vs period {period_ms:g} ms "
+            f"({overruns}/{len(times_ms)} overran); RTF {med(rtf):.1f}×; {outcome}"
+        )
+        summary.add(
+            f"9. swing-up solve, τ_max {limit_nm:g}, N = {steps:.0f}",
+            f"{med(times_ms):.1f} ms",
+            f"p99 {p99:.1f} / max {max(times_ms):.1f} ms",
+            f"p99 < period {period_ms:g} ms",
+            p99 < period_ms,
+        )
+
+
 def main() -> int:
     from mpc import bench_mpc
+    from per_student import bench_per_student
     from soak import bench_load, bench_soak
 
     # A session's frame loop can queue one last pose after its tab closed (teardown race in
     # lab.server.session): viser warns once per run; not a benchmark result.
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--only", default="1,2,3,4,5,6,7,8", help="which benchmarks, e.g. 1,3")
+    parser.add_argument(
+        "--only", default="1,2,3,4,5,6,7,8,9,10,11", help="which benchmarks, e.g. 1,3"
+    )
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
@@ -756,6 +862,9 @@ def main() -> int:
         ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
         ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
         ("8", bench_mpc),
+        ("9", bench_swing_up),
+        ("10", bench_per_student),
+        ("11", bench_adaptive_arm),
     ]
     for key, bench in steps:
         if key not in chosen:

@@ -177,6 +177,28 @@ class Experiment(Generic[P]):
     draw: Callable[[Figure, ExperimentResult], None]
 
 
+#: The buttons every live tab has (a :class:`LiveAction` takes another label).
+TAB_BUTTONS = ("Reset", "New step", "Push")
+
+
+@dataclass(frozen=True)
+class LiveAction(Generic[P]):
+    """A button of the live arm that changes parameters now: "pick up the payload".
+
+    The server sets each changed parameter through its own widget, so the slider shows the new
+    value and the change is validated, applied and reported like one the student made.
+
+    Attributes:
+        label: Button text (not "Reset", "New step" or "Push", which the tab has already).
+        changes: ``(params) -> {name: value}``: the parameters to set.
+        notice: What the status line says after the button was pressed.
+    """
+
+    label: str
+    changes: Callable[[P], Mapping[str, Any]]
+    notice: str = ""
+
+
 @dataclass(frozen=True)
 class TaskSpaceTarget:
     """A desired end-effector position x_d the student drags in the 3D view (a gizmo).
@@ -357,7 +379,10 @@ class Lesson(Generic[P, M]):
         narrative: Markdown front page (learning goals, what to try, equations).
         params_type: The frozen ``Params`` dataclass.
         model_file: MJCF file in ``assets/``.
-        duration_s: Default length of a headless run [s].
+        duration_s: Default length of a headless run [s] (the longest any settings need).
+        run_duration: ``(params) -> seconds``: the length a run with these settings needs (a
+            fast trajectory is over sooner), or None for ``duration_s`` always. The server's
+            report and ``robot-lab run`` use it; an explicit ``--duration`` wins.
         build_simulation: ``(model, params) -> Simulation`` at rest at the start.
         apply_params: ``(simulation, params) -> None``: change a live simulation in place.
         measure: ``(params, result) -> metrics``. A measure that runs more experiments of
@@ -387,6 +412,8 @@ class Lesson(Generic[P, M]):
         experiments: One-button experiments shown in their own tab (see :class:`Experiment`).
         headless_defaults: Parameter values ``robot-lab run`` uses unless ``--set`` overrides
             them: measurements too slow for every slider change but wanted when grading.
+        live_actions: Buttons beside Reset and Push that change parameters at once (see
+            :class:`LiveAction`).
     """
 
     name: str
@@ -414,9 +441,30 @@ class Lesson(Generic[P, M]):
     divergence_hint: str | Callable[[Any], str] = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()
+    run_duration: Callable[[P], float] | None = None
+    live_actions: tuple[LiveAction[P], ...] = ()
+
+    def __post_init__(self) -> None:
+        labels = [action.label for action in self.live_actions]
+        for label in labels:
+            if label in TAB_BUTTONS or labels.count(label) > 1:
+                raise LabError(
+                    f"{self.name}: the live action {label!r} would share its button's label "
+                    f"(the tab has {', '.join(TAB_BUTTONS)} and each action its own)"
+                )
 
     def default_params(self) -> P:
         return self.params_type()
+
+    def duration_for(self, params: P) -> float:
+        """How long a headless run with ``params`` lasts [s]: ``run_duration(params)`` when the
+        lesson declares it, else ``duration_s``."""
+        if self.run_duration is None:
+            return self.duration_s
+        duration = float(self.run_duration(params))
+        if not (math.isfinite(duration) and duration > 0):
+            raise LabError(f"{self.name}: run_duration gave {duration!r} s; it must be > 0")
+        return duration
 
     def load_model(self) -> mujoco.MjModel:
         return load_model(self.model_file)
@@ -499,7 +547,7 @@ def run_lesson(
     """Run a lesson headless from rest and measure it."""
     model = model if model is not None else lesson.load_model()
     simulation = lesson.build_simulation(model, params)
-    duration = duration_s if duration_s is not None else lesson.duration_s
+    duration = duration_s if duration_s is not None else lesson.duration_for(params)
     if progress is not None and measure_reports_progress(lesson.measure):
         # The measurement runs its own experiments: the run is the first fifth of the bar.
         report = progress

@@ -7,12 +7,15 @@ from typing import Any
 from lab.errors import LabError
 from lab.lesson import Lesson
 from lessons import (
+    adaptive_arm,
     computed_torque,
     frequency_response,
     impedance_admittance,
     lqr,
     lqr_arm2,
     mpc,
+    mpc_swing_up,
+    mrac,
     pid_terms,
     pole_placement,
     ziegler_nichols,
@@ -30,6 +33,9 @@ LESSONS: dict[str, Lesson[Any, Any]] = {
         computed_torque.ARM2_LESSON,
         computed_torque.ARM7_LESSON,
         mpc.LESSON,
+        mpc_swing_up.LESSON,
+        mrac.LESSON,
+        adaptive_arm.LESSON,
         impedance_admittance.LESSON,
         frequency_response.LESSON,
     )
