@@ -1,10 +1,11 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 7, 9, 10, 11; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 11; comma-separated)
 
-6 and 7 are the soak and load runs (``soak.py``); 9 is the swing-up NMPC's solve time per step;
-10 is one student's lab, CPU and memory (``per_student.py``); 11 is the adaptive_arm loop's speed.
+6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time per step
+(``mpc.py``); 9 is the swing-up NMPC's solve time per step; 10 is one student's lab, CPU and
+memory (``per_student.py``); 11 is the adaptive_arm loop's speed.
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -540,6 +541,7 @@ LESSON_SLIDERS = {
     "frequency_response": "Kp",
     "computed_torque": "Kp",
     "computed_torque_arm7": "Kp",
+    "mpc": "horizon N",
     "mrac": "ω_m",
 }
 
@@ -828,6 +830,7 @@ def bench_swing_up(summary: Summary, rounds: int = 3) -> None:
 
 
 def main() -> int:
+    from mpc import bench_mpc
     from per_student import bench_per_student
     from soak import bench_load, bench_soak
 
@@ -836,7 +839,7 @@ def main() -> int:
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--only", default="1,2,3,4,5,6,7,9,10,11", help="which benchmarks, e.g. 1,3"
+        "--only", default="1,2,3,4,5,6,7,8,9,10,11", help="which benchmarks, e.g. 1,3"
     )
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
@@ -858,6 +861,7 @@ def main() -> int:
         ("5", bench_lesson_latency),
         ("6", lambda summary: bench_soak(summary, cycles=args.cycles)),
         ("7", lambda summary: bench_load(summary, tabs=args.tabs, seconds=args.seconds)),
+        ("8", bench_mpc),
         ("9", bench_swing_up),
         ("10", bench_per_student),
         ("11", bench_adaptive_arm),
