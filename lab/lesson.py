@@ -414,6 +414,9 @@ class Lesson(Generic[P, M]):
             them: measurements too slow for every slider change but wanted when grading.
         live_actions: Buttons beside Reset and Push that change parameters at once (see
             :class:`LiveAction`).
+        model_for: ``(params) -> MJCF file``: the model a run with these settings uses (a
+            lesson whose ``plant`` parameter picks the arm), or None for ``model_file`` always.
+            A live tab whose settings change the model is rebuilt on the new one.
     """
 
     name: str
@@ -443,6 +446,7 @@ class Lesson(Generic[P, M]):
     headless_defaults: tuple[tuple[str, Any], ...] = ()
     run_duration: Callable[[P], float] | None = None
     live_actions: tuple[LiveAction[P], ...] = ()
+    model_for: Callable[[P], str] | None = None
 
     def __post_init__(self) -> None:
         labels = [action.label for action in self.live_actions]
@@ -466,8 +470,13 @@ class Lesson(Generic[P, M]):
             raise LabError(f"{self.name}: run_duration gave {duration!r} s; it must be > 0")
         return duration
 
-    def load_model(self) -> mujoco.MjModel:
-        return load_model(self.model_file)
+    def load_model(self, params: P | None = None) -> mujoco.MjModel:
+        """The compiled model (of ``params``' settings, see ``model_for``)."""
+        return load_model(self.model_file if params is None else self.model_file_for(params))
+
+    def model_file_for(self, params: P) -> str:
+        """The MJCF file a run with ``params`` uses."""
+        return self.model_file if self.model_for is None else self.model_for(params)
 
     def sweep_ranges(self) -> tuple[SweepRange, ...]:
         """Every parameter offered for a sweep, with its starting range."""
@@ -545,7 +554,7 @@ def run_lesson(
     progress: ProgressCallback | None = None,
 ) -> LessonRun[P, M]:
     """Run a lesson headless from rest and measure it."""
-    model = model if model is not None else lesson.load_model()
+    model = model if model is not None else lesson.load_model(params)
     simulation = lesson.build_simulation(model, params)
     duration = duration_s if duration_s is not None else lesson.duration_for(params)
     if progress is not None and measure_reports_progress(lesson.measure):
@@ -616,14 +625,15 @@ def sweep(
 
     Args:
         progress: Called with the fraction of runs done (0–1) after each run.
-        model: The lesson's compiled model, if the caller has it (else it is loaded).
+        model: The compiled model of ``params``' settings, if the caller has it (else it is
+            loaded).
     """
     spec = spec_named(lesson.params_type, parameter)
     if spec.kind != "float":
         raise LabError(f"only a numeric parameter can be swept; {parameter} is {spec.kind}")
     if len(values) < 2:
         raise LabError(f"a sweep needs at least 2 values of {parameter}, got {len(values)}")
-    model = model if model is not None else lesson.load_model()
+    model = model if model is not None else lesson.load_model(params)
     runs = []
     for k, value in enumerate(values):
         if not spec.low <= value <= spec.high:

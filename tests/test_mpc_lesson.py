@@ -318,7 +318,7 @@ def test_a_live_change_swaps_the_controller_and_keeps_the_arm_running() -> None:
     controller = simulation.controller
     assert isinstance(controller, ModelPredictiveController)
     assert controller.design.horizon_steps == 12
-    assert controller.design.n_joints == 1, "a live tab keeps its plant"
+    assert controller.design.n_joints == 1, "the simulation keeps its plant (a tab is rebuilt)"
     assert not simulation.run(0.2).diverged
     assert LESSON.new_step is not None
     LESSON.new_step(simulation, changed)

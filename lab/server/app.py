@@ -60,6 +60,7 @@ from lab.server.report import InlineExecutor, ProgressQueues, RenderPool
 from lab.server.session import FRAME_RATE_HZ, LessonSession
 from lab.server.visibility import RELEASE_AFTER_S, VisibilityReports
 from lab.server.visibility import ROUTE as VISIBILITY_ROUTE
+from lab.sim.assets import load_model
 from lab.sim.mujoco_logging import quiet_mujoco_logging
 
 LOGGER = logging.getLogger("lab.server")
@@ -293,11 +294,12 @@ class LabServer:
         with self._lock:
             return {cid: tab.session for cid, tab in self._tabs.items() if tab.session is not None}
 
-    def _model(self, name: str) -> mujoco.MjModel:
+    def _model(self, model_file: str) -> mujoco.MjModel:
+        """A compiled model, once per file (read only: every simulation copies it)."""
         with self._models_lock:
-            model = self._models.get(name)
+            model = self._models.get(model_file)
             if model is None:
-                model = self._models[name] = self.lessons[name].load_model()
+                model = self._models[model_file] = load_model(model_file)
             return model
 
     def _tab(self, client_id: int) -> _Tab:
@@ -493,21 +495,38 @@ class LabServer:
 
     def _build(self, tab: _Tab, frame: TabFrame, link: Link) -> LessonSession | None:
         client, lesson_name = frame.client, link.lesson
+        lesson = self.lessons[lesson_name]
         try:
+            params = link.params(self.lessons)
             return LessonSession(
                 frame,
-                self.lessons[lesson_name],
-                self._model(lesson_name),
+                lesson,
+                self._model(lesson.model_file_for(params)),
                 executor=self.executor,
                 progress_queues=self.progress_queues,
                 frame_rate_hz=self.frame_rate_hz,
-                params=link.params(self.lessons),
+                params=params,
                 on_params=lambda _: tab.link_updates() if tab.link_updates else None,
+                on_model_change=lambda new: self._rebuild(tab, client, new),
             )
         except Exception:  # a bug: log it, tell the tab, keep serving the others
             LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)
             _notify(client, "Could not open the lesson", "See the server log; reload the page.")
             return None
+
+    def _rebuild(self, tab: _Tab, client: viser.ClientHandle, params: Any) -> None:
+        """The tab's settings now need another model (a ``plant`` parameter): rebuild its
+        session on it with those settings (a thread of its own: the old session closes)."""
+
+        def rebuild() -> None:
+            with tab.lock:
+                session = tab.session
+                if session is None or tab.departed or self._stopping:
+                    return
+                name = session.lesson.name
+                self._replace(tab, client, name, Link(name, params_as_dict(params)))
+
+        threading.Thread(target=rebuild, name=f"rebuild-{client.client_id}", daemon=True).start()
 
     def _switch(self, client: viser.ClientHandle) -> None:
         """Open the lesson the tab's picker shows (viser's thread pool). One switch at a time

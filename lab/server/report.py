@@ -71,7 +71,7 @@ def render_report(lesson: Lesson[Any, Any], params: Any) -> tuple[LessonRun[Any,
     The lesson itself is passed (it pickles by reference to its module's functions), so any
     lesson a server was given renders here, registered or not.
     """
-    run = run_lesson(lesson, params, model=_model(lesson.model_file))
+    run = run_lesson(lesson, params, model=_model(lesson.model_file_for(params)))
     figure = _figure(lesson.name)
     lesson.draw_report(figure, run)
     return run, figure_to_rgb(figure)
@@ -101,7 +101,7 @@ def render_sweep(
         parameter,
         values,
         progress=progress_queue.put,
-        model=_model(lesson.model_file),
+        model=_model(lesson.model_file_for(params)),
     )
     series = [(label, result.metric(key)) for key, label in lesson.sweep_metrics]
     figure = new_figure()

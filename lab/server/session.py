@@ -74,6 +74,9 @@ class LessonSession:
         frame_rate_hz: Scene update rate.
         params: The parameters to start with (default: the lesson's defaults).
         on_params: Called with the new parameters after each change (viser's thread pool).
+        on_model_change: Called with the new parameters when they need another model than the
+            session's (``Lesson.model_for``); the caller rebuilds the session. Without it the
+            session keeps its model.
     """
 
     def __init__(
@@ -86,6 +89,7 @@ class LessonSession:
         frame_rate_hz: float = FRAME_RATE_HZ,
         params: Any | None = None,
         on_params: Callable[[Any], None] | None = None,
+        on_model_change: Callable[[Any], None] | None = None,
     ) -> None:
         client = frame.client
         self.frame, self.client, self.lesson, self.model = frame, client, lesson, model
@@ -93,6 +97,8 @@ class LessonSession:
         self._lock = threading.Lock()
         self._params = lesson.default_params() if params is None else params
         self._on_params = on_params
+        self._on_model_change = on_model_change
+        self.model_file = lesson.model_file_for(self._params)
         self._params_version = 0
         self._commands: queue.SimpleQueue[str] = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -136,6 +142,11 @@ class LessonSession:
             self._params = dataclasses.replace(self._params, **{name: value})
             self._params_version += 1
             params = self._params
+        if self._on_model_change is not None and (
+            self.lesson.model_file_for(params) != self.model_file
+        ):
+            self._on_model_change(params)  # a new session on the new model takes over
+            return
         self.tab.report.submit(params)
         if self._on_params is not None:
             self._on_params(params)

@@ -115,8 +115,9 @@ torque limit. The clipped LQR passes the default limit by about 0.15 rad. The li
 about the target mispredicts the arm's swing more than the joint's (M(q) and the elbow's
 gravity torque change along it), so with the limit only 0.02 rad above the target MPC may pass
 it by up to about 0.02 rad (the soft bound gives way instead of failing); with 0.1 rad of
-margin (angle limit 1.3 rad) MPC keeps it and the clipped LQR still passes it by 0.07 rad. Live, a tab keeps the arm it opened with;
-the report and headless runs (`robot-lab run mpc --set plant=arm2`) use the chosen plant.
+margin (angle limit 1.3 rad) MPC keeps it and the clipped LQR still passes it by 0.07 rad.
+Choosing the plant live rebuilds the tab on that arm, the other values kept;
+`robot-lab run mpc --set plant=arm2` runs it headless.
 """
 
 from __future__ import annotations
@@ -131,6 +132,7 @@ from lessons.mpc.model import (
     Params,
     apply_params,
     build_simulation,
+    model_file_of,
     new_step,
 )
 
@@ -169,4 +171,5 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     scope=live.SCOPE,
     divergence_hint="Raise the torque limit or lower Q_angle / R_torque.",
     headless_defaults=(("horizon_sweep", True),),
+    model_for=model_file_of,
 )

@@ -72,8 +72,8 @@ class Params:
         "joint",
         PLANTS,
         label="plant",
-        help="The single joint or the 2-link arm (its shoulder steps). Live, the 3D view keeps "
-        "the arm the tab opened with; the report and headless runs use this one",
+        help="The single joint or the 2-link arm (its shoulder steps); live, the tab is rebuilt "
+        "on the arm chosen, with the other values kept",
         group="Plant",
     )
     controller: str = choice(
@@ -215,6 +215,11 @@ class Params:
 
 def plant_of(params: Params) -> Plant:
     return PLANT_BY_NAME[params.plant]
+
+
+def model_file_of(params: Params) -> str:
+    """The MJCF of the chosen plant (the lesson's ``model_for``)."""
+    return plant_of(params).model_file
 
 
 def horizon_of(params: Params) -> int:
