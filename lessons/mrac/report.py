@@ -75,7 +75,9 @@ def _axes(figure: Figure) -> list[Axes]:
     )
     first = figure.add_subplot(grid[0, 0])
     axes = [first] + [figure.add_subplot(grid[k], sharex=first) for k in ((0, 1), (1, 0), (1, 1))]
-    for each, label in zip(axes, ("angle [deg]", "e [mrad]", "gain", "V"), strict=True):
+    for each, label in zip(
+        axes, ("angle [deg]", "e [mrad]", "gain (SI units)", "V(t)"), strict=True
+    ):
         each.set_ylabel(label, fontsize=7)
         each.tick_params(which="both", labelsize=6)
     for each in axes[2:]:
