@@ -247,3 +247,19 @@ def test_bad_values_exit_2_with_one_line_naming_the_parameter(setting: str, name
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and named in lines[0], err
+
+
+@pytest.mark.parametrize(
+    ("q_deg", "upright_deg"),
+    [(10.0, 180.0), (179.0, 180.0), (-10.0, -180.0), (-200.0, -180.0), (400.0, 540.0)],
+)
+def test_the_scope_shows_the_upright_the_link_is_nearest_to(
+    q_deg: float, upright_deg: float
+) -> None:
+    from lessons.mpc_swing_up import SCOPE, nearest_upright_rad
+
+    assert math.degrees(nearest_upright_rad(math.radians(q_deg))) == pytest.approx(upright_deg)
+    simulation = LESSON.build_simulation(LESSON.load_model(), LESSON.default_params())
+    simulation.data.qpos[:] = math.radians(q_deg)  # (the one joint)
+    q, upright, _ = SCOPE.sample(simulation)
+    assert (q, upright) == pytest.approx((q_deg, upright_deg))

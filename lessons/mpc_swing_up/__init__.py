@@ -76,7 +76,7 @@ import numpy as np
 
 from lab.analysis.step_metrics import StepMetrics, step_metrics
 from lab.controllers.nmpc import SwingUpMpc, SwingUpProblem, pendulum_parameters
-from lab.lesson import Challenge, Lesson, joint_step_keys
+from lab.lesson import Challenge, Lesson, LiveScope, ScopeSeries, joint_step_keys
 from lab.parameters import slider
 from lab.results import flattened
 from lab.sim.assets import load_model
@@ -310,6 +310,30 @@ CHALLENGES = (
 )
 
 
+def nearest_upright_rad(q_rad: float) -> float:
+    """The upright angle nearest to ``q_rad``: an odd multiple of π (the link may go up on
+    either side, and round more than once) [rad]."""
+    return math.pi * (2.0 * round((q_rad - math.pi) / (2.0 * math.pi)) + 1.0)
+
+
+def sample_scope(simulation: Simulation) -> tuple[float, ...]:
+    """The live scope: the angle, the upright it is nearest to [deg], the torque [N·m]."""
+    q = float(simulation.data.qpos[simulation.qpos_index][0])
+    return (math.degrees(q), math.degrees(nearest_upright_rad(q)), float(simulation.tau_nm[0]))
+
+
+SCOPE = LiveScope(
+    series=(
+        ScopeSeries("q [deg]", "left", "#ff7f0e"),
+        ScopeSeries("nearest upright [deg]", "left", "#777777", dashed=True),
+        ScopeSeries("τ [N·m]", "right", "#111111"),
+    ),
+    sample=sample_scope,
+    left_label="angle [deg]",
+    right_label="torque [N·m]",
+)
+
+
 LESSON: Lesson[Params, Metrics] = Lesson(
     name="mpc_swing_up",
     title="Nonlinear MPC: swing-up",
@@ -334,4 +358,5 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     camera_position=(0.55, -2.2, 1.1),
     camera_look_at=(0.0, 0.0, 1.0),
     divergence_hint="Lengthen the horizon or raise the torque limit.",
+    scope=SCOPE,
 )
