@@ -263,7 +263,7 @@ def metric_lines(metrics: StepMetrics) -> list[str]:
     of a run that had not)."""
 
     def fmt(value: float, unit: str, scale: float = 1.0, digits: int = 3) -> str:
-        return "—" if not math.isfinite(value) else f"{value * scale:.{digits}g} {unit}"
+        return value_text(value * scale, f".{digits}g", unit)
 
     error = fmt(metrics.steady_state_error, "deg", 180 / math.pi)
     return [

@@ -368,10 +368,8 @@ class LabServer:
             session = tab.session
             if session is None or tab.departed or self._stopping:
                 return
-            tab.session = None
             tab.kept = Link(session.lesson.name, params_as_dict(session.params))
-            session.close(report_timeout_s=0.0)
-            session.release()
+            _drop_session(tab)
             with self._lock:
                 tab.admitted = False
             if tab.frame is not None:
@@ -556,10 +554,7 @@ class LabServer:
     ) -> None:
         """Close the tab's session and open ``lesson_name`` in its place, with the values of
         ``link`` (default: the lesson's defaults; ``tab.lock`` held)."""
-        old, tab.session = tab.session, None
-        if old is not None:
-            old.close(report_timeout_s=0.0)  # a late report of the old lesson is dropped
-            old.release()  # its own widgets go; the frame stays for the next lesson
+        _drop_session(tab)
         self._open(tab, client, link if link is not None else Link(lesson_name))
 
     # -- supervision -------------------------------------------------------------------------------
@@ -650,6 +645,15 @@ class LabServer:
         self.viser.stop()
         self.progress_queues.shutdown()
         self._supervisor.join(1.0)
+
+
+def _drop_session(tab: _Tab) -> None:
+    """Close the tab's session, if any, for another in its frame (``tab.lock`` held): a late
+    report of it is dropped, its own widgets go, the frame stays."""
+    old, tab.session = tab.session, None
+    if old is not None:
+        old.close(report_timeout_s=0.0)
+        old.release()
 
 
 def _show_full(client: viser.ClientHandle, max_sessions: int) -> None:
