@@ -147,6 +147,12 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="tabs with a live arm at once (default: 20); the next is told the lab is full",
     )
+    serve.add_argument(
+        "--present",
+        action="store_true",
+        help="classroom: prints a presenter link (--token, or a random one) and a follower "
+        "link; followers see the presenter's arm read-only until they press 'Try it myself'",
+    )
     serve.set_defaults(handler=_serve)
 
     listing = commands.add_parser("lessons", help="list the lessons")
@@ -333,6 +339,7 @@ def _serve(args: argparse.Namespace) -> int:
         allowed_origins=tuple(args.allowed_origins),
         token=args.token,
         max_sessions=args.max_sessions if args.max_sessions is not None else DEFAULT_MAX_SESSIONS,
+        present=args.present,
     )
     return 0
 

@@ -35,6 +35,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any, Literal
+from urllib.parse import parse_qs
 
 import mujoco
 import viser
@@ -45,6 +46,8 @@ from lab.links import Link, link_query, read_link
 from lab.parameters import params_as_dict
 from lab.server import guards
 from lab.server.access_token import AccessToken, check_token, new_token
+from lab.server.classroom import ClassPanel, ClassTokens, Role, Roster, add_name_field
+from lab.server.follower import FollowerView
 from lab.server.frame import TabFrame
 from lab.server.memory import release_freed_memory
 from lab.server.origin import OriginPolicy, authority
@@ -52,6 +55,7 @@ from lab.server.page_link import (
     ROUTE,
     Coalesced,
     PageLinks,
+    connect_query,
     is_browser,
     replace_url_script,
     run_script,
@@ -174,6 +178,12 @@ class _Tab:
     link_lock: threading.Lock = dataclasses.field(default_factory=threading.Lock)
     #: Shows the tab's link after a value change, at most every ADDRESS_PERIOD_S.
     link_updates: Coalesced | None = None
+    #: In a ``--present`` lab (see :mod:`lab.server.classroom`): the tab's role, its mirror of
+    #: the presenter while it follows, the presenter's Class tab, the token its links carry.
+    role: Role = "sandbox"
+    follower: FollowerView | None = None
+    class_panel: ClassPanel | None = None
+    token: AccessToken | None = None
 
 
 class LabServer:
@@ -198,6 +208,8 @@ class LabServer:
         release_hidden_after_s: A browser tab hidden this long gives its live arm back (its
             session closes); shown again, it restarts with its values (see
             :mod:`lab.server.visibility`).
+        present: A classroom lab (see :mod:`lab.server.classroom`): ``token`` (or a fresh
+            one) is the presenter's, a fresh follower token opens :attr:`follower_url`.
     """
 
     def __init__(
@@ -212,6 +224,7 @@ class LabServer:
         token: str | None = None,
         max_sessions: int = DEFAULT_MAX_SESSIONS,
         release_hidden_after_s: float = RELEASE_AFTER_S,
+        present: bool = False,
     ) -> None:
         if not release_hidden_after_s > 0:
             raise LabError(f"release_hidden_after_s={release_hidden_after_s!r} must be > 0 s")
@@ -219,6 +232,8 @@ class LabServer:
             raise LabError(f"max_sessions={max_sessions!r}: at least 1 tab must fit")
         if token is not None:
             check_token(token)
+        if present and token is None:
+            token = new_token()
         if default_lesson not in lessons:
             raise LabError(f"unknown lesson {default_lesson!r}; available: {', '.join(lessons)}")
         if not 0 <= port <= 65535:
@@ -238,6 +253,7 @@ class LabServer:
         self._models: dict[str, mujoco.MjModel] = {}
         self._models_lock = threading.Lock()
         self._tabs: dict[int, _Tab] = {}
+        self._presenter_tab: _Tab | None = None
         self._lock = threading.Lock()
         self._stopping = False
         _check_address(host, port)
@@ -254,11 +270,17 @@ class LabServer:
                 raise LabError(f"port {port} on {host} is busy; choose another port with --port")
             self.origin_policy = OriginPolicy.for_server(host, self.viser.get_port(), origins)
             self.token = None if token is None else AccessToken(token, self.viser.get_port())
+            #: A ``--present`` lab's tokens and class (None otherwise).
+            self.classroom: ClassTokens | None = None
+            self.roster = Roster()
+            if present and self.token is not None:
+                follower = AccessToken(new_token(), self.viser.get_port())
+                self.classroom = ClassTokens(self.token, follower)
             guards.install(
                 self.viser,
                 self.origin_policy,
                 {ROUTE: self.page_links.answer, VISIBILITY_ROUTE: self.visibility.answer},
-                self.token,
+                () if self.token is None else (self.token, *self._follower_tokens()),
             )
         except LabError:
             self.viser.stop()
@@ -287,6 +309,28 @@ class LabServer:
         host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
         url = f"http://{authority(host, self.port)}"
         return url if self.token is None else f"{url}/?{self.token.query()}"
+
+    def _follower_tokens(self) -> tuple[AccessToken, ...]:
+        return () if self.classroom is None else (self.classroom.follower,)
+
+    @property
+    def follower_url(self) -> str | None:
+        """The link the class opens in a ``--present`` lab (None otherwise)."""
+        if self.classroom is None:
+            return None
+        host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
+        return f"http://{authority(host, self.port)}/?{self.classroom.follower.query()}"
+
+    @property
+    def followers(self) -> dict[int, FollowerView]:
+        """client id → the tabs following the presenter (a snapshot)."""
+        with self._lock:
+            return {cid: tab.follower for cid, tab in self._tabs.items() if tab.follower}
+
+    def presenter_session(self) -> LessonSession | None:
+        """The session the followers mirror: the newest presenter tab's (None if none)."""
+        tab = self._presenter_tab
+        return None if tab is None or tab.departed else tab.session
 
     @property
     def sessions(self) -> dict[int, LessonSession]:
@@ -319,20 +363,92 @@ class LabServer:
             if tab.departed or self._stopping:
                 self._forget(client.client_id)
                 return
-        if not self._admit(tab):
+        if self.classroom is None and not self._admit(tab):
             _show_full(client, self.max_sessions)
             return
         # Before anything of the lesson: the page listens before it shows the lesson. (A script
         # never reports; it is simply never released.)
         self.visibility.watch(client)
-        link = self._page_link(client)  # the tab's lock is free meanwhile: it may depart
+        query = self._page_query(client)  # the tab's lock is free meanwhile: it may depart
+        link = read_link(query or "", self.lessons, self.default_lesson)
         with tab.lock:
             if tab.departed or self._stopping:
                 self._forget(client.client_id)
                 return
+            tab.token = self.token
+            if self.classroom is not None:
+                names_a_lesson = "lesson" in parse_qs(query or "")
+                connected_with = connect_query(self.viser, client.client_id)
+                tab.role = self.classroom.role_of(query, connected_with, names_a_lesson)
+                if tab.role != "presenter":
+                    tab.token = self.classroom.follower
+                if tab.role != "follower" and not self._admit(tab):
+                    _show_full(client, self.max_sessions)
+                    return
+            first = link.lesson
+            presented = self.presenter_session()
+            if tab.role == "follower" and presented is not None:
+                first = presented.lesson.name
             titles = {name: entry.title for name, entry in self.lessons.items()}
-            tab.frame = TabFrame(client, titles, link.lesson, lambda: self._switch(client))
+            tab.frame = TabFrame(client, titles, first, lambda: self._switch(client))
             tab.link_updates = Coalesced(lambda: self._show_link(tab))
+            if self.classroom is not None:
+                self._join_class(tab, client)
+            if tab.role != "follower":
+                self._open(tab, client, link)
+
+    # -- a --present lab's roles (see lab.server.classroom) ---------------------------------------
+
+    def _join_class(self, tab: _Tab, client: viser.ClientHandle) -> None:
+        """Give a new tab of a ``--present`` lab its part (``tab.lock`` held)."""
+        assert tab.frame is not None
+        if tab.role == "presenter":
+            self._presenter_tab = tab
+            tab.class_panel = ClassPanel(tab.frame, self.roster)
+            LOGGER.info("tab %s presents", client.client_id)
+            return
+        self.roster.join(client.client_id, tab.role)
+        add_name_field(client, self.roster)
+        if tab.role == "follower":
+            tab.follower = FollowerView(
+                tab.frame,
+                self.presenter_session,
+                lambda: self._try_it(client),
+                self.executor,
+                self.progress_queues,
+                self.frame_rate_hz,
+            )
+
+    def _try_it(self, client: viser.ClientHandle) -> None:
+        """A follower's "Try it myself": a sandbox of its own from the presenter's lesson and
+        values (viser's thread pool)."""
+        with self._lock:
+            tab = self._tabs.get(client.client_id)
+        if tab is None:
+            return
+        with tab.lock:
+            follower = tab.follower
+            if follower is None or tab.departed or self._stopping:
+                return
+            if not self._admit(tab):
+                _notify(
+                    client,
+                    f"The lab is full ({self.max_sessions} sessions)",
+                    "Every place has a live arm; keep following, and try again in a minute.",
+                    "yellow",
+                )
+                return
+            tab.follower = None
+            follower.close()
+            follower.release()
+            presented = self.presenter_session()
+            link = (
+                Link(self.default_lesson)
+                if presented is None
+                else Link(presented.lesson.name, params_as_dict(presented.params))
+            )
+            tab.role = "sandbox"
+            self.roster.set_role(client.client_id, "sandbox")
             self._open(tab, client, link)
 
     # -- a hidden tab gives its arm back (see lab.server.visibility) ------------------------------
@@ -412,12 +528,11 @@ class LabServer:
             tab.admitted = True
             return True
 
-    def _page_link(self, client: viser.ClientHandle) -> Link:
-        """What the tab's page address asks for (a browser's: others have none to tell)."""
-        query = None
-        if is_browser(self.viser, client.client_id):
-            query = self.page_links.wait(self.page_links.ask(client), LINK_WAIT_S)
-        return read_link(query or "", self.lessons, self.default_lesson)
+    def _page_query(self, client: viser.ClientHandle) -> str | None:
+        """The query of the tab's page address (a browser's: others have none to tell)."""
+        if not is_browser(self.viser, client.client_id):
+            return None
+        return self.page_links.wait(self.page_links.ask(client), LINK_WAIT_S)
 
     def _open_late_link(self, client_id: int, query: str) -> None:
         """A page address that came after the tab opened the default lesson: open what it
@@ -427,6 +542,8 @@ class LabServer:
             tab = self._tabs.get(client_id)
         if tab is None or tab.frame is None or link == Link(self.default_lesson):
             return  # the address asks for nothing: the tab has what it wants
+        if tab.follower is not None or tab.role == "presenter":
+            return  # a follower follows; a presenter's role was decided without the address
         with tab.lock:
             if tab.departed or self._stopping or tab.frame is None:
                 return
@@ -445,6 +562,14 @@ class LabServer:
         with tab.lock:
             if tab.hidden_timer is not None:
                 tab.hidden_timer.cancel()
+            follower, tab.follower = tab.follower, None
+            if self._presenter_tab is tab:
+                self._presenter_tab = None
+        self.roster.leave(client.client_id)
+        if follower is not None:
+            follower.close()
+        if tab.class_panel is not None:
+            tab.class_panel.close()
         if tab.link_updates is not None:
             tab.link_updates.cancel()
         if tab.frame is not None:
@@ -465,6 +590,7 @@ class LabServer:
         if session is None:
             return
         self._show_link(tab)
+        self.roster.set_lesson(client.client_id, session.lesson.name)
         if link.notes:
             text = " ".join(link.notes)
             session.tab.controls.notify(f"**From the link:** {text}")
@@ -483,8 +609,8 @@ class LabServer:
             if session is None or frame is None:
                 return
             query = link_query(session.lesson, session.params)
-            if self.token is not None:  # the link reopens the lab even without its cookie
-                query = f"{query}&{self.token.query()}"
+            if tab.token is not None:  # the link reopens the lab even without its cookie
+                query = f"{query}&{tab.token.query()}"
             try:
                 frame.show_link(query)
                 run_script(frame.client, replace_url_script(query))
@@ -506,6 +632,13 @@ class LabServer:
                 params=params,
                 on_params=lambda _: tab.link_updates() if tab.link_updates else None,
                 on_model_change=lambda new: self._rebuild(tab, client, new),
+                on_report=(
+                    None
+                    if self.classroom is None
+                    else lambda report: self.roster.record(
+                        client.client_id, lesson_name, report.run
+                    )
+                ),
             )
         except Exception:  # a bug: log it, tell the tab, keep serving the others
             LOGGER.exception("tab %s: could not open the lesson %s", client.client_id, lesson_name)
@@ -532,8 +665,8 @@ class LabServer:
         the newest."""
         with self._lock:  # a pick queued just before the tab left finds no tab: nothing to do
             tab = self._tabs.get(client.client_id)
-        if tab is None or tab.frame is None:
-            return
+        if tab is None or tab.frame is None or tab.follower is not None:
+            return  # (a follower's picker is greyed out: a pick it sends anyway is refused)
         with tab.lock:
             lesson_name = tab.frame.picked_lesson()
             current = None if tab.session is None else tab.session.lesson.name
@@ -635,6 +768,10 @@ class LabServer:
         for tab in tabs:
             if tab.frame is not None:
                 tab.frame.close()
+            if tab.follower is not None:
+                tab.follower.close()
+            if tab.class_panel is not None:
+                tab.class_panel.close()
         sessions = [session for session in map(_take_session, tabs) if session is not None]
         closers = [threading.Thread(target=session.close, daemon=True) for session in sessions]
         for closer in closers:
@@ -706,9 +843,12 @@ def serve(
     allowed_origins: Sequence[str] = (),
     token: str | None = None,
     max_sessions: int = DEFAULT_MAX_SESSIONS,
+    present: bool = False,
 ) -> None:
     """Run the lab until Ctrl-C or SIGTERM (``robot-lab serve``). A lab on a non-loopback
-    address always has a token (``token``, or a fresh one), and prints the link with it."""
+    address always has a token (``token``, or a fresh one), and prints the link with it; a
+    ``present`` lab prints the presenter's link and the class's (see
+    :mod:`lab.server.classroom`)."""
     from lessons import DEFAULT_LESSON, LESSONS, get_lesson
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -735,8 +875,11 @@ def serve(
                 allowed_origins=allowed_origins,
                 token=token,
                 max_sessions=max_sessions,
+                present=present,
             )
         suffix = "" if server.token is None else f"/?{server.token.query()}"
+        if server.classroom is not None:
+            suffix = f"/?{server.classroom.follower.query()}"
         if not is_loopback(host):
             print(
                 f"Robot Control Lab: listening on {authority(host, server.port)} for the "
@@ -750,10 +893,23 @@ def serve(
                 f"{server.port}{suffix}",
                 flush=True,
             )
-        print(
-            f"Robot Control Lab: open {server.url} in a browser (lesson: {name}). Ctrl-C stops.",
-            flush=True,
-        )
+        if server.classroom is not None:
+            print(
+                f"Robot Control Lab: the class opens {server.follower_url} (they follow you; "
+                "'Try it myself' gives them their own arm).",
+                flush=True,
+            )
+            print(
+                f"Robot Control Lab: you present from {server.url} (keep this link to "
+                "yourself: it drives what the class sees). Ctrl-C stops.",
+                flush=True,
+            )
+        else:
+            print(
+                f"Robot Control Lab: open {server.url} in a browser (lesson: {name}). "
+                "Ctrl-C stops.",
+                flush=True,
+            )
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:

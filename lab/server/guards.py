@@ -30,7 +30,7 @@ import asyncio
 import contextlib
 import http
 import logging
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import viser
@@ -88,11 +88,12 @@ def install(
     server: viser.ViserServer,
     policy: OriginPolicy,
     routes: Mapping[str, Route] | None = None,
-    token: AccessToken | None = None,
+    token: AccessToken | Sequence[AccessToken] | None = None,
 ) -> None:
     """Install the guards on a freshly started ``server``, and the lab's ``routes`` (path →
     handler; a path matches the end of a request's path, so a proxy may serve the lab under a
-    prefix). With ``token``, every request must show it.
+    prefix). With ``token`` (or several: a presenter's and its followers'), every request must
+    show one of them.
 
     Raises:
         LabError: if this viser does not have the internals the guards need.
@@ -102,8 +103,9 @@ def install(
     if loop is None:
         raise LabError("the viser server has no event loop; cannot install the lab's guards")
     websock.on_client_connect(_make_client_buffer_safe)
+    tokens = () if token is None else (token,) if isinstance(token, AccessToken) else tuple(token)
     future = asyncio.run_coroutine_threadsafe(
-        _install_on_loop(server, policy, dict(routes or {}), token), loop
+        _install_on_loop(server, policy, dict(routes or {}), tokens), loop
     )
     try:
         future.result(INSTALL_TIMEOUT_S)
@@ -117,7 +119,7 @@ async def _install_on_loop(
     server: viser.ViserServer,
     policy: OriginPolicy,
     routes: dict[str, Route],
-    token: AccessToken | None,
+    tokens: tuple[AccessToken, ...],
 ) -> None:
     """On viser's loop, so that no handshake or wake-up interleaves with the swap."""
     websockets_server = _websockets_server()
@@ -127,8 +129,10 @@ async def _install_on_loop(
     def process_request(connection: ServerConnection, request: Request) -> Any:
         path, _, query = request.path.partition("?")
         refusal = _request_refusal(policy, request)
-        if refusal is None and token is not None:
-            refusal = token_refusal(token, query, request.headers.get_all("Cookie"))
+        if refusal is None and tokens:
+            cookies = request.headers.get_all("Cookie")
+            refusals = [token_refusal(token, query, cookies) for token in tokens]
+            refusal = None if None in refusals else refusals[0]
         if refusal is not None:
             kind = "websocket" if _is_upgrade(request) else "HTTP"
             LOGGER.warning("refused a %s request for %s: %s", kind, shown(path), refusal)
@@ -140,8 +144,10 @@ async def _install_on_loop(
             if path.endswith(f"/{route}"):
                 return connection.respond(handler(query), "")
         response = None if original is None else original(connection, request)
-        if isinstance(response, Response) and token is not None and token.in_query(query):
-            response.headers["Set-Cookie"] = token.set_cookie()
+        if isinstance(response, Response):
+            for token in tokens:
+                if token.in_query(query):
+                    response.headers["Set-Cookie"] = token.set_cookie()
         return response
 
     websockets_server.process_request = process_request

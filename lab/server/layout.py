@@ -35,7 +35,7 @@ class TabLayout:
     report: ReportView
     scope: ScopePanel
     experiments: ExperimentsPanel | None
-    sweep: SweepPanel
+    sweep: SweepPanel | None
     downloads: DownloadsPanel
     tabs: tuple[viser.GuiTabHandle, ...]
 
@@ -59,8 +59,10 @@ def build_tab(
     frame: TabFrame,
     on_change: ParamChange,
     on_action: Callable[[str], None],
+    read_only: bool = False,
 ) -> TabLayout:
-    """Add every panel of ``context.lesson`` to the tab's frame."""
+    """Add every panel of ``context.lesson`` to the tab's frame. ``read_only``: a tab that
+    follows another's session (its widgets greyed out, no sweep of its own)."""
     client, lesson = context.client, context.lesson
     gui = client.gui
     frame.show_lesson(lesson)
@@ -69,6 +71,10 @@ def build_tab(
     )
     with controls.actions_folder:
         push = LivePush(gui, lesson, context.model)
+    if read_only:
+        controls.make_read_only()
+        for handle in push.controls.handles.values():
+            handle.disabled = True
     report = ReportView(client, frame.report_image, controls.challenges)
     scope = ScopePanel(client, frame.scope_chart, lesson.scope)
     tabs = []
@@ -77,9 +83,14 @@ def build_tab(
         tabs.append(frame.panel.add_tab("Experiments", viser.Icon.FLASK))
         with tabs[-1]:
             experiments = ExperimentsPanel(gui, context)
-    tabs.append(frame.panel.add_tab("Sweep", viser.Icon.CHART_DOTS))
-    with tabs[-1]:
-        sweep = SweepPanel(gui, context)
+            if read_only:
+                for widgets in experiments.widgets.values():
+                    widgets.button.disabled = True
+    sweep = None
+    if not read_only:
+        tabs.append(frame.panel.add_tab("Sweep", viser.Icon.CHART_DOTS))
+        with tabs[-1]:
+            sweep = SweepPanel(gui, context)
     tabs.append(frame.panel.add_tab("Lesson", viser.Icon.BOOK))
     with tabs[-1]:
         gui.add_markdown(lesson.narrative)

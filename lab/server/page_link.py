@@ -90,6 +90,15 @@ def is_browser(server: viser.ViserServer, client_id: int) -> bool:
     return request is not None and request.headers.get("Origin") is not None
 
 
+def connect_query(server: viser.ViserServer, client_id: int) -> str:
+    """The query of the tab's websocket URL ("" for a browser's: viser's page opens it bare)."""
+    websock = getattr(server, "_websock_server", None)
+    connection = getattr(websock, "_live_connections", {}).get(client_id)
+    request = getattr(connection, "request", None)
+    path = getattr(request, "path", "") or ""
+    return path.partition("?")[2]
+
+
 @dataclass
 class _Asked:
     client_id: int

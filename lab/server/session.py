@@ -22,14 +22,15 @@ from concurrent.futures import Executor
 from typing import Any
 
 import mujoco
+import numpy as np
 
-from lab.lesson import Lesson
+from lab.lesson import Lesson, ScenePath
 from lab.server.frame import TabFrame
 from lab.server.layout import TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
 from lab.server.panels.controls import NEW_STEP, PUSH, RESET
 from lab.server.push import live_site_force_n
-from lab.server.report import ProgressQueues
+from lab.server.report import ProgressQueues, RenderedReport
 from lab.server.scene import ArmView
 from lab.server.task_space import TaskSpaceControls
 from lab.sim.divergence import Divergence
@@ -62,6 +63,23 @@ class SessionStats:
     failed_draws: int = 0
 
 
+@dataclasses.dataclass(frozen=True)
+class ShownFrame:
+    """What one frame of a session drew (for tabs that follow it: :mod:`lab.server.follower`).
+
+    Attributes:
+        time_s: The simulation's clock [s].
+        qpos: MuJoCo's ``qpos`` (a copy).
+        q_ref_rad: The reference the ghost shows [rad] (a copy).
+        paths: The lesson's scene paths drawn.
+    """
+
+    time_s: float
+    qpos: np.ndarray
+    q_ref_rad: np.ndarray
+    paths: tuple[ScenePath, ...] = ()
+
+
 class LessonSession:
     """A lesson running live in one tab.
 
@@ -77,6 +95,10 @@ class LessonSession:
         on_model_change: Called with the new parameters when they need another model than the
             session's (``Lesson.model_for``); the caller rebuilds the session. Without it the
             session keeps its model.
+        on_report: Called with each report shown in the tab (its worker's thread).
+
+    Attributes:
+        shown: The newest frame drawn (None before the first): what following tabs mirror.
     """
 
     def __init__(
@@ -90,10 +112,12 @@ class LessonSession:
         params: Any | None = None,
         on_params: Callable[[Any], None] | None = None,
         on_model_change: Callable[[Any], None] | None = None,
+        on_report: Callable[[RenderedReport], None] | None = None,
     ) -> None:
         client = frame.client
         self.frame, self.client, self.lesson, self.model = frame, client, lesson, model
         self.stats = SessionStats()
+        self.shown: ShownFrame | None = None
         self._lock = threading.Lock()
         self._params = lesson.default_params() if params is None else params
         self._on_params = on_params
@@ -118,7 +142,7 @@ class LessonSession:
         self.tab = build_tab(context, frame, self._set_param, self.command)
         self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
-        self.tab.report.start(lesson, executor, client, self.stats, self._stop)
+        self.tab.report.start(lesson, executor, client, self.stats, self._stop, on_report)
         self.tab.report.submit(self._params)
         self._thread = threading.Thread(
             target=self._run_loop, name=f"sim-{client.client_id}", daemon=True
@@ -207,8 +231,13 @@ class LessonSession:
         self.view.update(simulation.data, q_ref, simulation.qpos_index)
         self.tab.push.draw(simulation, self.view, live_site_force_n(simulation))
         self.task_space.draw(simulation, self.view)
+        paths: tuple[ScenePath, ...] = ()
         if self.lesson.scene_paths is not None:
-            self.view.show_paths(self.lesson.scene_paths(simulation))
+            paths = tuple(self.lesson.scene_paths(simulation))
+            self.view.show_paths(paths)
+        self.shown = ShownFrame(
+            simulation.time_s, simulation.data.qpos.copy(), np.array(q_ref, dtype=float), paths
+        )
         if self.tab.scope.refresh(frame_start):
             self.tab.controls.show_live(simulation.time_s, self.stats.real_time_factor)
 

@@ -54,6 +54,7 @@ class ControlsPanel:
         self._status_gate = UpdateGate()
         self._notice: tuple[float, str] = (0.0, "")
         self._widgets: list[Any] = []
+        self._buttons: list[Any] = []
         steps = first_steps(lesson.narrative, count=1, section=f"`{lesson.name}`")
         if steps:
             self._widgets.append(
@@ -63,6 +64,7 @@ class ControlsPanel:
         with self.actions_folder:
             actions = (RESET, NEW_STEP, PUSH) if lesson.new_step else (RESET, PUSH)
             buttons = gui.add_button_group("Run", options=actions)
+            self._buttons.append(buttons)
             buttons.on_click(
                 lambda event: (
                     on_action(event.target.value) if event.target.value in actions else None
@@ -71,6 +73,7 @@ class ControlsPanel:
             live = {action.label: action for action in lesson.live_actions}
             if live:
                 live_buttons = gui.add_button_group("Now", options=tuple(live))
+                self._buttons.append(live_buttons)
                 live_buttons.on_click(
                     lambda event: (
                         self.act(live[event.target.value]) if event.target.value in live else None
@@ -111,6 +114,22 @@ class ControlsPanel:
         if action.notice:
             self.notify(action.notice)
 
+    def make_read_only(self) -> None:
+        """Hide the buttons and grey out every parameter widget (a tab that follows another's session:
+        what it sends is refused anyway, see :mod:`lab.server.follower`)."""
+        for button in self._buttons:
+            button.visible = False  # (viser cannot grey out a button group)
+        for controls in self.controls.values():
+            for handle in controls.handles.values():
+                handle.disabled = True
+
+    def show_values(self, params: Any) -> None:
+        """Put ``params``' values on the widgets (a followed session's newest values)."""
+        for name, value in params_as_dict(params).items():
+            for controls in self.controls.values():
+                if name in controls.handles:
+                    controls.handles[name].value = value
+
     def notify(self, text: str) -> None:
         """Show ``text`` under the status line for :data:`NOTICE_S` seconds."""
         self._notice = (time.perf_counter() + NOTICE_S, text)
@@ -120,10 +139,10 @@ class ControlsPanel:
         self.notify(f"**{title}.** {text}")
         client.add_notification(title, text, color="red", auto_close_seconds=10)
 
-    def show_live(self, time_s: float, real_time_factor: float) -> None:
-        """The status line: the live arm's clock and how fast it runs, and the notice while it
-        lasts."""
-        live = f"Live: t = {time_s:.1f} s"
+    def show_live(self, time_s: float, real_time_factor: float, source: str = "Live") -> None:
+        """The status line: the live arm's clock and how fast it runs (``source`` says whose),
+        and the notice while it lasts."""
+        live = f"{source}: t = {time_s:.1f} s"
         if math.isfinite(real_time_factor):
             live += f", {real_time_factor:.2f}× real time"
         until, notice = self._notice

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Executor
 from typing import Any
 
@@ -94,9 +95,11 @@ class ReportView:
         client: viser.ClientHandle,
         stats: Any,
         stop: threading.Event,
+        then: Callable[[RenderedReport], None] | None = None,
     ) -> None:
         """Start the tab's :class:`ReportWorker`; each report lands here (counted in ``stats``:
-        ``reports``, ``last_report_latency_s``, ``report_latencies_s``) until ``stop`` is set."""
+        ``reports``, ``last_report_latency_s``, ``report_latencies_s``, then handed to
+        ``then``) until ``stop`` is set."""
 
         def on_report(report: RenderedReport) -> None:
             if stop.is_set():
@@ -106,6 +109,8 @@ class ReportView:
             stats.reports += 1
             stats.last_report_latency_s = latency
             stats.report_latencies_s.append(latency)
+            if then is not None:
+                then(report)
 
         def on_error(message: str) -> None:
             self.failed()

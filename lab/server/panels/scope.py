@@ -152,6 +152,13 @@ class ScopePanel:
             self._samples.clear()
         self._next_sample_t = 0.0
 
+    def mirror(self, samples: list[tuple[float, ...]]) -> None:
+        """Hold ``samples`` (another tab's :attr:`samples`) in place of this scope's own: a
+        following tab shows the scope it follows."""
+        with self._lock:
+            self._samples.clear()
+            self._samples.extend(samples)
+
     @property
     def samples(self) -> list[tuple[float, ...]]:
         """The samples held (time [s], then one value per series), oldest first (a copy)."""
