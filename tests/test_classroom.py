@@ -62,7 +62,10 @@ def follow(lab: LabServer, before: set[int]) -> tuple[int, FollowerView]:
     wait_until(lambda: set(lab.followers) - before, what="a follower tab")
     (client_id,) = set(lab.followers) - before
     follower = lab.followers[client_id]
-    wait_until(lambda: follower.following is the_session(lab), what="the mirror")
+    wait_until(
+        lambda: follower.following is not None and follower.following is lab.presenter_session(),
+        what="the mirror",
+    )
     return client_id, follower
 
 
@@ -135,15 +138,19 @@ def test_a_follower_mirrors_the_presenters_arm_values_and_report(
             timeout_s=20.0,
         )
         wait_until(
-            lambda: session.tab.report.last is not None
-            and session.tab.report.last.run.params.kp == 31.0,
+            lambda: (
+                session.tab.report.last is not None
+                and session.tab.report.last.run.params.kp == 31.0
+            ),
             what="the presenter's report of Kp = 31",
         )
         wait_until(
-            lambda: follower.following is session
-            and follower.frames > 0
-            and session.tab.report.last is not None
-            and session.tab.report.last.run.params.kp == 31.0,
+            lambda: (
+                follower.following is session
+                and follower.frames > 0
+                and session.tab.report.last is not None
+                and session.tab.report.last.run.params.kp == 31.0
+            ),
             what="the mirrored report",
         )
 
@@ -197,9 +204,7 @@ def test_try_it_myself_gives_a_sandbox_with_the_presenters_values_and_the_class_
         assert sandbox is not session and client_id not in lab.followers
         assert sandbox.lesson.name == session.lesson.name
         assert sandbox.params == session.params, "it starts from the presenter's values"
-        wait_until(
-            lambda: sandbox.tab.report.last is not None, timeout_s=30.0, what="its report"
-        )
+        wait_until(lambda: sandbox.tab.report.last is not None, timeout_s=30.0, what="its report")
         report = sandbox.tab.report.last
         assert report is not None
         passed = [c.title for c in report.run.challenges if c.passed]
@@ -213,11 +218,12 @@ def test_try_it_myself_gives_a_sandbox_with_the_presenters_values_and_the_class_
         table = presenter.wait_for(
             lambda m: (
                 m.get("type") == "GuiUpdateMessage"
-                and "| Ada L | pid_terms |" in str(m["updates"].get("_markdown", ""))
+                and f"| Ada L | pid_terms | {NO_SAG_TITLE}"
+                in str(m["updates"].get("_markdown", ""))
             ),
             timeout_s=10.0,
         )
-        assert NO_SAG_TITLE in table["updates"]["_markdown"]
+        assert "1 trying it themselves" in table["updates"]["_markdown"]
         rows = list(csv.DictReader(io.StringIO(lab.roster.csv())))
         assert {"name": "Ada L", "lesson": "pid_terms", "challenge_passed": NO_SAG_TITLE} in [
             {k: row[k] for k in ("name", "lesson", "challenge_passed")} for row in rows
@@ -243,8 +249,9 @@ def test_followers_follow_the_presenters_switch_to_another_lesson(
         )
         presenter.send_gui_value(presenter.gui_uuid("Lesson"), LESSONS["pid_terms"].title)
         wait_until(
-            lambda: follower.following is not None
-            and follower.following.lesson.name == "pid_terms",
+            lambda: (
+                follower.following is not None and follower.following.lesson.name == "pid_terms"
+            ),
             timeout_s=20.0,
         )
 
@@ -263,8 +270,10 @@ def test_followers_hold_no_place_and_a_full_lab_refuses_try_it_with_a_message() 
                 wait_until(lambda: len(server.followers) == 2, what="two followers")
                 first.click_button(first.gui_uuid(TRY_IT_LABEL))
                 first.wait_for(
-                    lambda m: m.get("type") == "NotificationMessage"
-                    and "full" in str(m.get("props", {}).get("title", "")),
+                    lambda m: (
+                        m.get("type") == "NotificationShowMessage"
+                        and "full" in str(m.get("props", {}).get("title", ""))
+                    ),
                 )
                 assert len(server.sessions) == 1 and len(server.followers) == 2
     finally:

@@ -63,12 +63,10 @@ class ClassTokens:
     presenter: AccessToken
     follower: AccessToken
 
-    def role_of(
-        self, page_query: str | None, connect_query: str, names_a_lesson: bool
-    ) -> Role:
+    def role_of(self, page_query: str | None, connect_query: str, names_a_lesson: bool) -> Role:
         """A new tab's role, from its page's query (a browser's; None for a script) or its
         websocket URL's query, and whether its address names a lesson."""
-        query = connect_query if page_query is None else page_query
+        query = (connect_query if page_query is None else page_query).lstrip("?")
         if self.presenter.in_query(query):
             return "presenter"
         return "sandbox" if names_a_lesson else "follower"
@@ -170,7 +168,9 @@ class Roster:
         """Copies, in the order the tabs came."""
         with self._lock:
             return [
-                Student(s.label, s.role, s.name, s.lesson, {k: list(v) for k, v in s.passed.items()})
+                Student(
+                    s.label, s.role, s.name, s.lesson, {k: list(v) for k, v in s.passed.items()}
+                )
                 for s in self._students.values()
             ]
 
@@ -199,7 +199,9 @@ class Roster:
         writer.writerow(CSV_COLUMNS)
         for student in self.students():
             base = (student.label, student.name, student.role, student.lesson)
-            pairs = [(lesson, title) for lesson, titles in student.passed.items() for title in titles]
+            pairs = [
+                (lesson, title) for lesson, titles in student.passed.items() for title in titles
+            ]
             for lesson, title in pairs or [("", "")]:
                 writer.writerow((*base, lesson, title))
         return out.getvalue()

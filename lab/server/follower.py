@@ -40,7 +40,9 @@ LOGGER = logging.getLogger("lab.server")
 #: The button that turns a follower into a sandbox of its own.
 TRY_IT_LABEL = "Try it myself"
 #: The status line while there is no presenter to follow.
-WAITING_TEXT = "**Waiting for the presenter…** This tab shows the presenter's arm once they open the lab."
+WAITING_TEXT = (
+    "**Waiting for the presenter…** This tab shows the presenter's arm once they open the lab."
+)
 #: The status line's source while following.
 FOLLOWING_SOURCE = "Following the presenter"
 
@@ -121,15 +123,15 @@ class FollowerView:
             return  # the mirror itself put the presenter's value on the widget
         self.refused += 1
         LOGGER.info(
-            "tab %s follows the presenter: its change of %s was refused", self.client.client_id, name
+            "tab %s follows the presenter: its change of %s was refused",
+            self.client.client_id,
+            name,
         )
         self._resync.set()
 
     def _refuse_action(self, name: str) -> None:
         self.refused += 1
-        LOGGER.info(
-            "tab %s follows the presenter: its %s was refused", self.client.client_id, name
-        )
+        LOGGER.info("tab %s follows the presenter: its %s was refused", self.client.client_id, name)
 
     # -- the follower's thread --------------------------------------------------------------------
 
