@@ -31,6 +31,9 @@ LESSON_KEY = "lesson"
 #: The query key of a networked lab's access token (:mod:`lab.server.access_token`): never a
 #: parameter, never a note.
 TOKEN_KEY = "token"
+#: The query key of the projector layout (``?projector=1``, :mod:`lab.server.frame`): a flag of
+#: the tab, never a parameter, never a note.
+PROJECTOR_KEY = "projector"
 #: Query keys viser's page reads itself (viser 1.1.1, client/src): never a note.
 VISER_KEYS = frozenset(
     {
@@ -96,7 +99,7 @@ def read_link(query: str, lessons: Mapping[str, Lesson[Any, Any]], default_lesso
     entries: dict[str, str] = {}
     notes: list[str] = []
     for key, text in parse_qsl(query.removeprefix("?"), keep_blank_values=True):
-        if key in VISER_KEYS or key == TOKEN_KEY:
+        if key in VISER_KEYS or key in (TOKEN_KEY, PROJECTOR_KEY):
             continue
         if key in entries:
             notes.append(f"{shown(key)} is given more than once; the last value is used.")
@@ -144,6 +147,12 @@ def _read_value(spec: ParamSpec, text: str) -> tuple[Any | None, str | None]:
             f"{spec.name} = {shown(text)} is outside {spec.range_text}; {safe:g}{unit} is used."
         )
     return safe, None
+
+
+def wants_projector(query: str | None) -> bool:
+    """Whether a page's query asks for the projector layout (``projector=1``/``true``)."""
+    values = [v for k, v in parse_qsl((query or "").removeprefix("?")) if k == PROJECTOR_KEY]
+    return bool(values) and values[-1].lower() in ("1", "true", "yes", "on")
 
 
 def link_query(lesson: Lesson[Any, Any], params: Any) -> str:

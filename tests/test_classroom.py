@@ -367,3 +367,12 @@ def test_serve_present_prints_a_presenter_link_and_a_follower_link() -> None:
     presenter_line = next(x for x in lines if "you present" in x)
     token = follower_line.split("?token=")[1].split()[0]
     assert token not in presenter_line, "two different tokens"
+
+
+def test_the_projector_flag_is_a_flag_of_the_tab_not_a_parameter_or_a_note() -> None:
+    from lab.links import read_link, wants_projector
+
+    assert wants_projector("?projector=1") and wants_projector("lesson=lqr&projector=true")
+    assert not wants_projector("projector=0") and not wants_projector(None)
+    link = read_link("?lesson=lqr&projector=1", LESSONS, "pid_terms")
+    assert link.lesson == "lqr" and link.notes == ()

@@ -42,7 +42,7 @@ import viser
 
 from lab.errors import LabError
 from lab.lesson import Lesson
-from lab.links import Link, link_query, read_link
+from lab.links import PROJECTOR_KEY, Link, link_query, read_link, wants_projector
 from lab.parameters import params_as_dict
 from lab.server import guards
 from lab.server.access_token import AccessToken, check_token, new_token
@@ -184,6 +184,8 @@ class _Tab:
     follower: FollowerView | None = None
     class_panel: ClassPanel | None = None
     token: AccessToken | None = None
+    #: The page asked for the projector layout (``?projector=1``): its links keep asking.
+    projector: bool = False
 
 
 class LabServer:
@@ -390,7 +392,8 @@ class LabServer:
             if tab.role == "follower" and presented is not None:
                 first = presented.lesson.name
             titles = {name: entry.title for name, entry in self.lessons.items()}
-            tab.frame = TabFrame(client, titles, first, lambda: self._switch(client))
+            tab.projector = wants_projector(query)
+            tab.frame = TabFrame(client, titles, first, lambda: self._switch(client), tab.projector)
             tab.link_updates = Coalesced(lambda: self._show_link(tab))
             if self.classroom is not None:
                 self._join_class(tab, client)
@@ -609,6 +612,8 @@ class LabServer:
             if session is None or frame is None:
                 return
             query = link_query(session.lesson, session.params)
+            if tab.projector:
+                query = f"{query}&{PROJECTOR_KEY}=1"
             if tab.token is not None:  # the link reopens the lab even without its cookie
                 query = f"{query}&{tab.token.query()}"
             try:
@@ -901,7 +906,8 @@ def serve(
             )
             print(
                 f"Robot Control Lab: you present from {server.url} (keep this link to "
-                "yourself: it drives what the class sees). Ctrl-C stops.",
+                "yourself: it drives what the class sees; add &projector=1 for large text "
+                "and a large arm, on either link). Ctrl-C stops.",
                 flush=True,
             )
         else:

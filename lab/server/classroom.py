@@ -185,9 +185,9 @@ class Roster:
             passed = student.passed.get(student.lesson, []) if student.role == "sandbox" else []
             rows.append(f"| {student.shown_name} | {lesson} | {', '.join(passed) or '—'} |")
         sandboxes = sum(student.role == "sandbox" for student in students)
+        tabs = "1 tab" if len(students) == 1 else f"{len(students)} tabs"
         rows.append(
-            f"\n{len(students)} tabs: {sandboxes} trying it themselves, "
-            f"{len(students) - sandboxes} following."
+            f"\n{tabs}: {sandboxes} trying it themselves, {len(students) - sandboxes} following."
         )
         return "\n".join(rows)
 

@@ -34,6 +34,7 @@ import numpy as np
 import viser
 
 from lab.lesson import Lesson
+from lab.server.page_link import run_script
 from lab.server.panels.report_view import BLANK_IMAGE, REPORT_IMAGE_LABEL
 
 #: Width of the docked control panel (left) [px], and what docking it takes from the canvas:
@@ -47,6 +48,11 @@ REPORT_PANEL_WIDTH_PX = 560
 REPORT_PANEL_MAX_WIDTH_PX = 840
 #: The scope chart's padding (top, right, bottom, left) [px]: room above the top axis label.
 SCOPE_PADDING_PX = (12, 24, 0, 0)
+#: The projector layout (:mod:`lab.server.classroom`): one column on the left, the controls
+#: above the report [px], so that the 3D view keeps more than half of a 1280 px screen; and the
+#: page's text scale.
+PROJECTOR_COLUMN_PX = 560
+PROJECTOR_TEXT_SCALE = 1.25
 #: How long the report panel waits for the canvas size before it shows at its narrowest [s]
 #: (a page that never reports one, or a very slow one: a page busy compiling software WebGL
 #: shaders on a loaded machine measured itself after more than 6 s in CI).
@@ -94,6 +100,8 @@ class TabFrame:
         first_lesson: The name of the lesson the tab opens with (the picker shows it).
         on_pick_lesson: Called (on viser's thread pool) when the user picks a lesson; the
             newest pick is :meth:`picked_lesson`.
+        projector: The projector layout: larger text, and the controls and the report in one
+            column on the left (the 3D view takes the rest of the screen).
 
     Attributes:
         heading: The lesson's title and summary (left panel).
@@ -112,6 +120,7 @@ class TabFrame:
         lesson_titles: dict[str, str],
         first_lesson: str,
         on_pick_lesson: Callable[[], None],
+        projector: bool = False,
     ) -> None:
         self.client = client
         self.switch_lock = threading.Lock()
@@ -119,7 +128,7 @@ class TabFrame:
         gui = client.gui
         full_canvas = (client.camera.image_width, client.camera.image_height)
         gui.main_panel.dock_left()
-        gui.main_panel.set_width(CONTROL_PANEL_WIDTH_PX)
+        gui.main_panel.set_width(PROJECTOR_COLUMN_PX if projector else CONTROL_PANEL_WIDTH_PX)
         self.heading = gui.add_markdown("")
         self.picker = gui.add_dropdown(
             "Lesson", options=tuple(self._names), initial_value=lesson_titles[first_lesson]
@@ -128,8 +137,11 @@ class TabFrame:
         self.picker.on_update(lambda _: None if self._quiet else on_pick_lesson())
         self.link = gui.add_markdown("")
         self.status = gui.add_markdown("Starting…")
-        self.panel = gui.add_panel(visible=False)  # shown once its width is known
-        self.panel.dock_right()
+        self.panel = gui.add_panel(visible=projector)  # else shown once its width is known
+        if projector:
+            self.panel.dock_below(gui.main_panel)
+        else:
+            self.panel.dock_right()
         with self.panel.add_tab("Report", viser.Icon.CHART_LINE):
             self.report_image = gui.add_image(
                 BLANK_IMAGE, label=REPORT_IMAGE_LABEL, format="jpeg", jpeg_quality=88
@@ -141,7 +153,9 @@ class TabFrame:
                 aspect=2.2,
                 padding=SCOPE_PADDING_PX,
             )
-        self._sizer = _PanelSizer(client, self.panel, full_canvas)
+        self._sizer = None if projector else _PanelSizer(client, self.panel, full_canvas)
+        if projector:
+            run_script(client, projector_script(PROJECTOR_TEXT_SCALE))
 
     def show_lesson(self, lesson: Lesson[Any, Any]) -> None:
         """Head the tab with ``lesson`` (the picker already shows it: the user picked it, and
@@ -170,7 +184,13 @@ class TabFrame:
 
     def close(self) -> None:
         """The tab is gone: stop waiting for its canvas size."""
-        self._sizer.close()
+        if self._sizer is not None:
+            self._sizer.close()
+
+
+def projector_script(scale: float) -> str:
+    """The script that scales the page's text (viser's widgets are sized in ``rem``)."""
+    return f"document.documentElement.style.fontSize = '{100 * scale:.0f}%';"
 
 
 class _PanelSizer:
