@@ -308,11 +308,12 @@ def test_a_tabs_role_comes_from_its_token_and_whether_its_address_names_a_lesson
     from lab.server.access_token import AccessToken
 
     tokens = ClassTokens(AccessToken("p" * 20, 1), AccessToken("f" * 20, 1))
-    assert tokens.role_of(f"?token={'p' * 20}", "", False) == "presenter"
-    assert tokens.role_of(None, f"token={'p' * 20}", False) == "presenter", "a script's URL"
-    assert tokens.role_of(f"?token={'f' * 20}", f"token={'p' * 20}", False) == "follower"
-    assert tokens.role_of(f"?lesson=lqr&token={'f' * 20}", "", True) == "sandbox"
-    assert tokens.role_of("", "", False) == "follower", "least privilege"
+    assert tokens.role_of(f"?token={'p' * 20}", "") == "presenter"
+    assert tokens.role_of(None, f"token={'p' * 20}") == "presenter", "a script's URL"
+    assert tokens.role_of(f"?token={'f' * 20}", f"token={'p' * 20}") == "follower"
+    assert tokens.role_of(f"?lesson=lqr&token={'f' * 20}", "") == "sandbox"
+    assert tokens.role_of(None, f"lesson=lqr&token={'f' * 20}") == "sandbox"
+    assert tokens.role_of("", "") == "follower", "least privilege"
 
 
 def test_the_class_csv_has_a_row_per_pass_and_one_for_a_tab_without() -> None:

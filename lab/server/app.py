@@ -35,7 +35,6 @@ import warnings
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any, Literal
-from urllib.parse import parse_qs
 
 import mujoco
 import viser
@@ -379,9 +378,8 @@ class LabServer:
                 return
             tab.token = self.token
             if self.classroom is not None:
-                names_a_lesson = "lesson" in parse_qs(query or "")
                 connected_with = connect_query(self.viser, client.client_id)
-                tab.role = self.classroom.role_of(query, connected_with, names_a_lesson)
+                tab.role = self.classroom.role_of(query, connected_with)
                 if tab.role != "presenter":
                     tab.token = self.classroom.follower
                 if tab.role != "follower" and not self._admit(tab):

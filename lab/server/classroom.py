@@ -27,10 +27,12 @@ import threading
 import unicodedata
 from dataclasses import dataclass, field
 from typing import Any, Literal
+from urllib.parse import parse_qs
 
 import viser
 
 from lab.lesson import LessonRun
+from lab.links import LESSON_KEY
 from lab.server.access_token import AccessToken
 from lab.server.frame import TabFrame
 
@@ -63,13 +65,13 @@ class ClassTokens:
     presenter: AccessToken
     follower: AccessToken
 
-    def role_of(self, page_query: str | None, connect_query: str, names_a_lesson: bool) -> Role:
-        """A new tab's role, from its page's query (a browser's; None for a script) or its
-        websocket URL's query, and whether its address names a lesson."""
+    def role_of(self, page_query: str | None, connect_query: str) -> Role:
+        """A new tab's role, from its page's query (a browser's; None for a script: then its
+        websocket URL's query)."""
         query = (connect_query if page_query is None else page_query).lstrip("?")
         if self.presenter.in_query(query):
             return "presenter"
-        return "sandbox" if names_a_lesson else "follower"
+        return "sandbox" if LESSON_KEY in parse_qs(query) else "follower"
 
 
 def clean_name(raw: object) -> str:
