@@ -7,7 +7,7 @@ A real ``robot-lab serve --present`` (a child process, as the teacher starts it)
 process one presenter and ``followers`` follower tabs, each a protocol client (no browser: the
 page's own rendering is not counted):
 
-1. **Watching** (``seconds``): the scene rate each follower receives (arm poses per second:
+1. **Watching** (``seconds``, the presenter pressing "New step" every 1.5 s): the scene rate each follower receives (arm poses per second:
    websocket frames that carry a scene update), and the server's CPU (cores: CPU seconds per
    wall second of the lab's process tree) and RSS, with its growth over the window.
 2. **Presenting**: the presenter moves Kp ``changes`` times, 2 s apart; for each change and each
@@ -46,6 +46,8 @@ SCENE_RATE_TARGET_HZ = 30.0
 RSS_GROWTH_TARGET_MB = 20.0
 #: The slider the presenter moves, and the values it alternates between.
 SLIDER, VALUES = "Kp [", (40.0, 60.0)
+#: How often the presenter presses "New step" while the class watches [s].
+STEP_PERIOD_S = 1.5
 #: viser's callback pool: threads that stay once started.
 VISER_POOL_THREADS = 32
 
@@ -167,9 +169,13 @@ def bench_classroom(
         tabs = clients[1:]
         uuids = [report_uuid(tab) for tab in tabs]
         time.sleep(5.0)  # every follower mirrors by now
-        # 1. watching
+        # 1. watching. viser sends a pose only when it changed (an arm at rest sends nothing):
+        # the presenter keeps the arm moving with "New step", as a teacher demonstrating does.
+        run_buttons = presenter.gui_uuid("Run")
         t0, c0, r0 = time.perf_counter(), cpu_s(tree(lab)), rss_mb(tree(lab))
-        time.sleep(seconds)
+        while time.perf_counter() - t0 < seconds:
+            presenter.click_button(run_buttons, "New step")
+            time.sleep(STEP_PERIOD_S)
         t1, c1, r1 = time.perf_counter(), cpu_s(tree(lab)), rss_mb(tree(lab))
         rates = [frames_with_scene(tab, t0, t1) / (t1 - t0) for tab in tabs]
         presenter_rate = frames_with_scene(presenter, t0, t1) / (t1 - t0)
