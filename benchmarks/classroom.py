@@ -12,7 +12,7 @@ page's own rendering is not counted):
    wall second of the lab's process tree) and RSS, with its growth over the window.
 2. **Presenting**: the presenter moves Kp ``changes`` times, 2 s apart; for each change and each
    follower, the time from the presenter's send to the follower receiving the new report image.
-3. **Sandboxes come and go** (``cycles``): a sandbox tab (``?token=<follower>&lesson=…``) opens,
+3. **Sandboxes come and go** (``cycles``, after 30 to warm up): a sandbox tab (``?token=<follower>&lesson=…``) opens,
    gets its report, and closes, one after the other; the lab's threads, render processes and
    RSS before and after (and after a settle time).
 
@@ -46,6 +46,8 @@ SCENE_RATE_TARGET_HZ = 30.0
 RSS_GROWTH_TARGET_MB = 20.0
 #: The slider the presenter moves, and the values it alternates between.
 SLIDER, VALUES = "Kp [", (40.0, 60.0)
+#: Sandboxes opened and closed before the cycles are measured.
+WARM_UP_CYCLES = 30
 #: How often the presenter presses "New step" while the class watches [s].
 STEP_PERIOD_S = 1.5
 #: viser's callback pool: threads that stay once started.
@@ -222,17 +224,24 @@ def bench_classroom(
             client.close()
         clients.clear()
         time.sleep(5.0)
-        # 3. sandboxes come and go
-        before = lab_counts(lab)
+        # 3. sandboxes come and go (after WARM_UP_CYCLES, which fill the caches and viser's
+        # callback pool: what grows after them is what the cycles leak)
         sandbox_url = f"{follower_url}&lesson=pid_terms"
-        t0 = time.perf_counter()
-        failed = 0
-        for _ in range(cycles):
+
+        def cycle() -> bool:
             try:
                 with ProtocolClient(sandbox_url, timeout_s=30) as tab:
                     tab.gui_uuid("Kp [", timeout_s=30)
+                return True
             except Exception:
-                failed += 1
+                return False
+
+        for _ in range(WARM_UP_CYCLES):
+            cycle()
+        time.sleep(15.0)
+        before = lab_counts(lab)
+        t0 = time.perf_counter()
+        failed = sum(not cycle() for _ in range(cycles))
         wall = time.perf_counter() - t0
         end = lab_counts(lab)
         time.sleep(15.0)

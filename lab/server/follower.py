@@ -43,6 +43,11 @@ TRY_IT_LABEL = "Try it myself"
 WAITING_TEXT = (
     "**Waiting for the presenter…** This tab shows the presenter's arm once they open the lab."
 )
+#: How often a follower redraws its scope and its status line [s]: less often than the
+#: presenter's own (SCOPE_REFRESH_S), because a classroom's followers share one server process
+#: and viser sends each its own copy of every update (benchmarks/classroom.py).
+FOLLOWER_SCOPE_REFRESH_S = 2 * SCOPE_REFRESH_S
+FOLLOWER_STATUS_REFRESH_S = 0.5
 #: The status line's source while following.
 FOLLOWING_SOURCE = "Following the presenter"
 
@@ -59,6 +64,7 @@ class _Mirror:
     params: Any = None
     report: RenderedReport | None = None
     last_scope_s: float = -float("inf")
+    last_status_s: float = -float("inf")
     experiments: dict[str, tuple[Any, ...]] = field(default_factory=dict)
 
 
@@ -182,10 +188,12 @@ class FollowerView:
         if report is not None and report is not mirror.report:
             mirror.layout.report.show(report)
             mirror.report = report
-        if now_s - mirror.last_scope_s >= SCOPE_REFRESH_S:
+        if now_s - mirror.last_scope_s >= FOLLOWER_SCOPE_REFRESH_S:
             mirror.last_scope_s = now_s
             mirror.layout.scope.mirror(session.tab.scope.samples)
             mirror.layout.scope.refresh(now_s)
+        if now_s - mirror.last_status_s >= FOLLOWER_STATUS_REFRESH_S:
+            mirror.last_status_s = now_s
             if shown is not None:
                 mirror.layout.controls.show_live(
                     shown.time_s, session.stats.real_time_factor, FOLLOWING_SOURCE
