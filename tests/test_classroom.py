@@ -155,6 +155,23 @@ def test_a_follower_mirrors_the_presenters_arm_values_and_report(
         )
 
 
+def test_the_presenters_reset_resets_what_every_follower_sees(
+    lab: LabServer, presenter: ProtocolClient
+) -> None:
+    session = the_session(lab)
+    with ProtocolClient(lab.follower_url or "") as follower_tab:
+        _, follower = follow(lab, set())
+        wait_until(lambda: session.simulation.time_s > 2.0, what="2 s of the presenter's arm")
+        start = len(follower_tab.received)
+        presenter.click_button(presenter.gui_uuid("Run"), "Reset")
+        follower_tab.wait_for(
+            lambda m: "Following the presenter: t = 0."
+            in str((m.get("updates") or {}).get("_markdown", "")),
+            start=start,
+        )
+        assert follower.following is session
+
+
 def presenter_id(lab: LabServer) -> int:
     session = the_session(lab)
     return next(cid for cid, s in lab.sessions.items() if s is session)
