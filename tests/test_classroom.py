@@ -165,8 +165,10 @@ def test_the_presenters_reset_resets_what_every_follower_sees(
         start = len(follower_tab.received)
         presenter.click_button(presenter.gui_uuid("Run"), "Reset")
         follower_tab.wait_for(
-            lambda m: "Following the presenter: t = 0."
-            in str((m.get("updates") or {}).get("_markdown", "")),
+            lambda m: (
+                "Following the presenter: t = 0."
+                in str((m.get("updates") or {}).get("_markdown", ""))
+            ),
             start=start,
         )
         assert follower.following is session
@@ -307,6 +309,43 @@ def test_a_follower_without_a_presenter_waits_and_then_follows() -> None:
             with ProtocolClient(server.url):
                 _, follower = follow(server, set())
                 assert follower.frames >= 0
+    finally:
+        server.stop()
+
+
+def test_a_followers_experiments_show_the_presenters_result_and_cannot_be_run() -> None:
+    import dataclasses
+
+    from helpers import counting_experiment_draw, counting_experiment_run
+
+    from lab.lesson import Experiment
+
+    experiment = Experiment(
+        "double", "Double Kp", "Doubles Kp.", counting_experiment_run, counting_experiment_draw
+    )
+    lesson = dataclasses.replace(LESSONS["pid_terms"], experiments=(experiment,))
+    server = LabServer({"pid_terms": lesson}, "pid_terms", port=0, render_processes=0, present=True)
+    try:
+        with ProtocolClient(server.url) as presenter_tab:
+            wait_until(lambda: server.presenter_session() is not None)
+            with ProtocolClient(server.follower_url or "") as follower_tab:
+                _, follower = follow(server, set())
+                follower_button = labelled(follower_tab, "Run: Double Kp")[-1]["uuid"]
+                follower_tab.send_gui_value(follower_button, True)
+                time.sleep(0.5)
+                session = the_session(server)
+                assert session.tab.experiments is not None
+                assert "double" not in session.tab.experiments.results, "refused"
+                mirrored = follower._mirror.layout.experiments if follower._mirror else None
+                assert mirrored is not None and mirrored.results == {}, "nor run in its tab"
+                presenter_tab.send_gui_value(presenter_tab.gui_uuid("Run: Double Kp"), True)
+                wait_until(lambda: "double" in session.tab.experiments.results, 30)
+                twice = 2 * session.params.kp
+                follower_tab.wait_for(
+                    lambda m: f"**{twice:g}**" in str((m.get("updates") or {}).get("_markdown", ""))
+                )
+                mine = follower.following
+                assert mine is session
     finally:
         server.stop()
 

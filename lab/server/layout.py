@@ -82,10 +82,7 @@ def build_tab(
     if lesson.experiments:
         tabs.append(frame.panel.add_tab("Experiments", viser.Icon.FLASK))
         with tabs[-1]:
-            experiments = ExperimentsPanel(gui, context)
-            if read_only:
-                for widgets in experiments.widgets.values():
-                    widgets.button.disabled = True
+            experiments = ExperimentsPanel(gui, context, read_only)
     sweep = None
     if not read_only:
         tabs.append(frame.panel.add_tab("Sweep", viser.Icon.CHART_DOTS))

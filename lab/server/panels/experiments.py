@@ -36,9 +36,12 @@ class ExperimentsPanel:
     Args:
         gui: The tab's GUI API (inside the experiments tab).
         context: The tab, its lesson, its parameters and the render process.
+        read_only: A tab that follows another's session: its buttons are greyed out and run
+            nothing (it shows the followed tab's results, see :mod:`lab.server.follower`).
     """
 
-    def __init__(self, gui: viser.GuiApi, context: TabContext) -> None:
+    def __init__(self, gui: viser.GuiApi, context: TabContext, read_only: bool = False) -> None:
+        self._read_only = read_only
         lesson = self._lesson = context.lesson
         self._params = context.params
         self._executor = context.executor
@@ -61,7 +64,10 @@ class ExperimentsPanel:
             image=gui.add_image(BLANK_IMAGE, format="jpeg", visible=False),
             flight=SingleFlight(),
         )
-        button.on_click(lambda _: self.run(experiment.name))
+        if self._read_only:
+            button.disabled = True
+        else:
+            button.on_click(lambda _: self.run(experiment.name))
         return widgets
 
     def run(self, name: str) -> None:
