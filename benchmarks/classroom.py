@@ -1,4 +1,4 @@
-"""A classroom on one machine (benchmark 12 of ``run.py``; also runnable alone): the figures
+"""A classroom on one machine (benchmark 13 of ``run.py``; also runnable alone): the figures
 behind the README's "In the classroom".
 
     python benchmarks/classroom.py [--followers 29] [--seconds 30] [--changes 12] [--cycles 300]
@@ -147,8 +147,8 @@ def bench_classroom(
     cycles: int = 300,
     port: int = 8093,
 ) -> dict[str, Any]:
-    """Benchmark 12 (see the module's text); figures printed, and added to ``summary``."""
-    print(f"\n== 12. Classroom: 1 presenter + {followers} followers, then {cycles} sandboxes")
+    """Benchmark 13 (see the module's text); figures printed, and added to ``summary``."""
+    print(f"\n== 13. Classroom: 1 presenter + {followers} followers, then {cycles} sandboxes")
     print(
         "  OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE set: "
         + (
@@ -268,21 +268,21 @@ def bench_classroom(
             )
         if summary is not None:
             summary.add(
-                "12. classroom: scene rate per follower (min)",
+                "13. classroom: scene rate per follower (min)",
                 f"{min(rates):.1f} Hz",
                 f"{followers} followers",
                 f"≥ {SCENE_RATE_TARGET_HZ:.0f} Hz",
                 min(rates) >= SCENE_RATE_TARGET_HZ,
             )
             summary.add(
-                "12. classroom: presenter slider → follower report p95",
+                "13. classroom: presenter slider → follower report p95",
                 f"{1e3 * p95:.0f} ms",
                 f"median {1e3 * med:.0f} ms",
                 "(none stated)",
                 None,
             )
             summary.add(
-                "12. classroom: after sandbox cycles: threads, render, RSS",
+                "13. classroom: after sandbox cycles: threads, render, RSS",
                 f"{settled[0] - before[0]:+d}, {settled[1] - before[1]:+d}, {grown:+.1f} MB",
                 f"{cycles} cycles",
                 f"≤ +{VISER_POOL_THREADS} (pool), +0, ≤ +{RSS_GROWTH_TARGET_MB:.0f} MB",

@@ -1,11 +1,11 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 12; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 13; comma-separated)
 
 6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time per step
 (``mpc.py``); 9 is the swing-up NMPC's solve time per step; 10 is one student's lab, CPU and
-memory (``per_student.py``); 11 is the adaptive_arm loop's speed; 12 is a classroom: a presenter,
+memory (``per_student.py``); 11 is the adaptive_arm loop's speed; 13 is a classroom: a presenter,
 29 followers and 300 sandboxes coming and going (``classroom.py``).
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
@@ -841,7 +841,7 @@ def main() -> int:
     warnings.filterwarnings("ignore", message="Queued a SceneNodeUpdateMessage on a closed")
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--only", default="1,2,3,4,5,6,7,8,9,10,11,12", help="which benchmarks, e.g. 1,3"
+        "--only", default="1,2,3,4,5,6,7,8,9,10,11,13", help="which benchmarks, e.g. 1,3"
     )
     parser.add_argument("--cycles", type=int, default=300, help="connect cycles in benchmark 6")
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
@@ -867,7 +867,7 @@ def main() -> int:
         ("9", bench_swing_up),
         ("10", bench_per_student),
         ("11", bench_adaptive_arm),
-        ("12", lambda summary: bench_classroom(summary, cycles=args.cycles)),
+        ("13", lambda summary: bench_classroom(summary, cycles=args.cycles)),
     ]
     for key, bench in steps:
         if key not in chosen:
