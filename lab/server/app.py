@@ -377,8 +377,8 @@ class LabServer:
                 self._forget(client.client_id)
                 return
             tab.token = self.token
+            connected_with = connect_query(self.viser, client.client_id)  # a script's query
             if self.classroom is not None:
-                connected_with = connect_query(self.viser, client.client_id)
                 tab.role = self.classroom.role_of(query, connected_with)
                 if tab.role != "presenter":
                     tab.token = self.classroom.follower
@@ -390,7 +390,7 @@ class LabServer:
             if tab.role == "follower" and presented is not None:
                 first = presented.lesson.name
             titles = {name: entry.title for name, entry in self.lessons.items()}
-            tab.projector = wants_projector(query)
+            tab.projector = wants_projector(connected_with if query is None else query)
             tab.frame = TabFrame(client, titles, first, lambda: self._switch(client), tab.projector)
             tab.link_updates = Coalesced(lambda: self._show_link(tab))
             if self.classroom is not None:
