@@ -171,6 +171,12 @@ class FollowerView:
                 self.frame.status.content = WAITING_TEXT
             return
         self._waiting = False
+        # One batch for the frame's every update (a websocket send per follower and frame:
+        # what the server's loop spends most on in a classroom, benchmarks/classroom.py).
+        with self.client.atomic():
+            self._mirror_frame(session, mirror, now_s)
+
+    def _mirror_frame(self, session: LessonSession, mirror: _Mirror, now_s: float) -> None:
         shown = session.shown
         if shown is not None and shown is not mirror.shown:
             mirror.data.qpos[:] = shown.qpos
