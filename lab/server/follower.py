@@ -34,6 +34,7 @@ from lab.server.panels.scope import SCOPE_REFRESH_S
 from lab.server.report import ProgressQueues, RenderedReport
 from lab.server.scene import ArmView
 from lab.server.session import FRAME_RATE_HZ, RELEASE_PAUSE_S, LessonSession, ShownFrame
+from lab.server.shared_scene import shared_scene
 
 LOGGER = logging.getLogger("lab.server")
 
@@ -65,6 +66,7 @@ class _Mirror:
     report: RenderedReport | None = None
     last_scope_s: float = -float("inf")
     last_status_s: float = -float("inf")
+    scene_version: int = 0
     experiments: dict[str, tuple[Any, ...]] = field(default_factory=dict)
 
 
@@ -179,10 +181,17 @@ class FollowerView:
     def _mirror_frame(self, session: LessonSession, mirror: _Mirror, now_s: float) -> None:
         shown = session.shown
         if shown is not None and shown is not mirror.shown:
-            mirror.data.qpos[:] = shown.qpos
-            mujoco.mj_kinematics(session.model, mirror.data)
-            mirror.view.update(mirror.data, shown.q_ref_rad, session.simulation.qpos_index)
-            mirror.view.show_paths(shown.paths)
+
+            def draw_own() -> None:
+                assert shown is not None
+                mirror.data.qpos[:] = shown.qpos
+                mujoco.mj_kinematics(session.model, mirror.data)
+                mirror.view.update(mirror.data, shown.q_ref_rad, session.simulation.qpos_index)
+                mirror.view.show_paths(shown.paths)
+
+            mirror.scene_version = shared_scene(session).draw(
+                self, shown, self.client, draw_own, mirror.scene_version
+            )
             mirror.shown = shown
             self.frames += 1
         params = session.params
@@ -257,6 +266,7 @@ class FollowerView:
         mirror, self._mirror = self._mirror, None
         if mirror is None:
             return
+        shared_scene(mirror.session).leave(self)
         mirror.layout.close()
         self.client.scene.reset()
         self.client.flush()
@@ -270,6 +280,9 @@ class FollowerView:
         self._stop.set()
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2.0)
+        mirror = self._mirror
+        if mirror is not None:
+            shared_scene(mirror.session).leave(self)
 
     def release(self) -> None:
         """After :meth:`close`: remove the mirror and the button; the frame is the tab's again."""
