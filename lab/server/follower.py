@@ -180,7 +180,7 @@ class FollowerView:
 
     def _mirror_frame(self, session: LessonSession, mirror: _Mirror, now_s: float) -> None:
         shown = session.shown
-        if shown is not None and shown is not mirror.shown:
+        if shown is not None:  # (the shared scene says whether anything is new for this tab)
 
             def draw_own() -> None:
                 assert shown is not None
@@ -189,11 +189,13 @@ class FollowerView:
                 mirror.view.update(mirror.data, shown.q_ref_rad, session.simulation.qpos_index)
                 mirror.view.show_paths(shown.paths)
 
-            mirror.scene_version = shared_scene(session).draw(
+            version = shared_scene(session).draw(
                 self, shown, self.client, draw_own, mirror.scene_version
             )
+            if version != mirror.scene_version:
+                self.frames += 1
+            mirror.scene_version = version
             mirror.shown = shown
-            self.frames += 1
         params = session.params
         if params is not mirror.params or self._resync.is_set():
             self._resync.clear()

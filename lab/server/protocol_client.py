@@ -21,15 +21,34 @@ from websockets.sync.client import ClientConnection, connect
 Predicate = Callable[[dict[str, Any]], bool]
 
 
-def decode_frame(frame: bytes) -> list[dict[str, Any]]:
-    """The messages of one server frame (binary payloads left as placeholders)."""
+def decode_frame(frame: bytes, binary: bool = False) -> list[dict[str, Any]]:
+    """The messages of one server frame: binary payloads left as placeholders
+    (``{"__binary_index": k, "dtype": …}``), or with ``binary`` replaced by their bytes."""
     inner_size = int.from_bytes(frame[0:8], "little")
     compressed_size = int.from_bytes(frame[8:16], "little")
     inner = zstandard.ZstdDecompressor().decompress(
         frame[16 : 16 + compressed_size], max_output_size=inner_size
     )
     payload = msgspec.msgpack.decode(inner)
-    return list(payload["messages"])
+    messages = list(payload["messages"])
+    if not binary:
+        return messages
+    buffers, offset = [], 16 + compressed_size
+    for length in payload.get("binaryBufferLengths", ()):
+        offset += (8 - offset % 8) % 8  # each buffer starts 8-byte aligned
+        buffers.append(bytes(frame[offset : offset + length]))
+        offset += length
+    return [_with_buffers(message, buffers) for message in messages]
+
+
+def _with_buffers(value: Any, buffers: list[bytes]) -> Any:
+    if isinstance(value, dict):
+        if "__binary_index" in value:
+            return buffers[value["__binary_index"]]
+        return {key: _with_buffers(item, buffers) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_with_buffers(item, buffers) for item in value]
+    return value
 
 
 def first_camera_message() -> messages.ViewerCameraMessage:
@@ -55,9 +74,17 @@ class ProtocolClient:
             (``time.perf_counter()`` at arrival).
     """
 
-    def __init__(self, url: str, timeout_s: float = 10.0, origin: str | None = None) -> None:
+    def __init__(
+        self,
+        url: str,
+        timeout_s: float = 10.0,
+        origin: str | None = None,
+        binary: bool = False,
+    ) -> None:
         """Connect to the lab at ``url``; with ``origin``, send it as a browser does (the lab
-        then asks the "page" for its address: see :mod:`lab.server.page_link`)."""
+        then asks the "page" for its address: see :mod:`lab.server.page_link`); with
+        ``binary``, keep the bytes of the messages' arrays (see :func:`decode_frame`)."""
+        self._binary = binary
         self._connection: ClientConnection = connect(
             url.replace("http://", "ws://"),
             origin=origin,  # type: ignore[arg-type]
@@ -80,7 +107,7 @@ class ProtocolClient:
                 if not isinstance(frame, bytes):
                     continue
                 now = time.perf_counter()
-                decoded = decode_frame(frame)
+                decoded = decode_frame(frame, self._binary)
                 with self._condition:
                     for message in decoded:
                         message["_received_s"] = now

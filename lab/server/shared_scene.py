@@ -59,7 +59,8 @@ class SharedScene:
     ) -> int:
         """Bring ``client``'s scene (``follower``'s) up to the newest frame: the lead draws a
         new ``frame`` (a presenter's ``ShownFrame``) with ``draw_own``, recording what it
-        sends; any other follower is sent copies of what changed since ``seen_version``.
+        sends; any other follower is sent copies of what changed since ``seen_version`` (call
+        it every frame: the lead may draw a frame after another follower first saw it).
 
         Returns:
             The version the client has seen now (pass it back next time).
@@ -78,6 +79,8 @@ class SharedScene:
                 key=lambda entry: entry[0],
             )
             version = self._version
+        if not missed:
+            return version
         owner = str(client.client_id)
         connection = client._websock_connection  # (see the module's text)
         with client.atomic():
