@@ -294,6 +294,31 @@ class ScenePath:
 
 
 @dataclass(frozen=True)
+class SceneMarker:
+    """A sphere drawn in the 3D view (e.g. a payload the tool carries).
+
+    Attributes:
+        name: Short label, unique in the lesson (``"payload"``).
+        position_m: Its centre [m], world frame, shape (3,).
+        radius_m: Its radius [m], > 0.
+        color: RGB 0–255.
+    """
+
+    name: str
+    position_m: np.ndarray
+    radius_m: float
+    color: tuple[int, int, int] = (90, 90, 100)
+
+    def __post_init__(self) -> None:
+        position = np.asarray(self.position_m, dtype=float)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise LabError(f"marker {self.name!r}: position_m must be 3 finite numbers [m]")
+        if not (math.isfinite(self.radius_m) and self.radius_m > 0):
+            raise LabError(f"marker {self.name!r}: radius_m must be > 0 m, got {self.radius_m!r}")
+        object.__setattr__(self, "position_m", position)
+
+
+@dataclass(frozen=True)
 class ForceArrow:
     """A force drawn as an arrow in the 3D view (e.g. commanded vs measured contact force).
 
@@ -397,6 +422,8 @@ class Lesson(Generic[P, M]):
         new_step: ``(simulation, params) -> None``: the live "new step" button.
         camera_position: Initial camera position in the browser [m], world frame.
         camera_look_at: Initial camera target [m], world frame.
+        camera_of: ``(params) -> (position, look_at)`` [m]: the initial camera for these
+            settings (a lesson whose setting picks the arm), or None for the two above always.
         push: What the browser's Push button does: a torque pulse on a joint
             (:class:`~lab.pushes.JointPush`, the default) or a force at a site
             (:class:`~lab.pushes.SitePush`, which also gives the tab a draggable hand).
@@ -405,7 +432,12 @@ class Lesson(Generic[P, M]):
         scene_paths: ``(simulation) -> paths`` drawn as lines in the 3D view (a desired tool
             path), or None. Called every frame: return the same arrays while nothing changed
             (the server redraws a path only when its points change).
+        scene_markers: ``(simulation) -> markers`` drawn as spheres in the 3D view (a payload
+            at the tool), or None. Called every frame, like ``scene_paths``.
         scope: What the live scope plots (default: the first joint, its reference, its torque).
+        scope_of: ``(params) -> LiveScope``: the scope for these settings (a joint picker), or
+            None for ``scope`` always. Return the same (or an equal) scope while the settings
+            it reads are unchanged: the live chart is set up anew whenever it changes.
         divergence_hint: What to try when the loop goes unstable (shown to the student): a
             text, or ``(params) -> text`` for advice that depends on the settings (the
             controller in use).
@@ -440,7 +472,12 @@ class Lesson(Generic[P, M]):
     target: TaskSpaceTarget | None = None
     force_arrows: Callable[[Simulation], Sequence[ForceArrow]] | None = None
     scene_paths: Callable[[Simulation], Sequence[ScenePath]] | None = None
+    scene_markers: Callable[[Simulation], Sequence[SceneMarker]] | None = None
     scope: LiveScope = JOINT_SCOPE
+    scope_of: Callable[[P], LiveScope] | None = None
+    camera_of: (
+        Callable[[P], tuple[tuple[float, float, float], tuple[float, float, float]]] | None
+    ) = None
     divergence_hint: str | Callable[[Any], str] = "Try gentler gains."
     experiments: tuple[Experiment[P], ...] = ()
     headless_defaults: tuple[tuple[str, Any], ...] = ()
@@ -477,6 +514,18 @@ class Lesson(Generic[P, M]):
     def model_file_for(self, params: P) -> str:
         """The MJCF file a run with ``params`` uses."""
         return self.model_file if self.model_for is None else self.model_for(params)
+
+    def camera_for(
+        self, params: P
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The initial camera (position, look-at point) [m], world frame, for ``params``."""
+        if self.camera_of is None:
+            return self.camera_position, self.camera_look_at
+        return self.camera_of(params)
+
+    def scope_for(self, params: P) -> LiveScope:
+        """What the live scope plots with ``params``' settings."""
+        return self.scope if self.scope_of is None else self.scope_of(params)
 
     def sweep_ranges(self) -> tuple[SweepRange, ...]:
         """Every parameter offered for a sweep, with its starting range."""

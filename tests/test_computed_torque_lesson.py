@@ -24,7 +24,7 @@ from lab.cli import main
 from lab.lesson import LessonRun, run_lesson
 from lab.sim.simulation import Simulation
 from lessons import LESSONS
-from lessons.computed_torque import ARM2_LESSON, ARM7_LESSON, Metrics, Params
+from lessons.computed_torque import ARM2_LESSON, ARM7_LESSON, Arm7Params, Metrics, Params
 from lessons.computed_torque.arms import (
     ARM2,
     ARM7,
@@ -349,13 +349,13 @@ def test_a_live_payload_change_is_the_plant_a_fresh_build_has_and_survives_a_res
 
 
 def test_a_live_trajectory_change_starts_the_new_one_now_and_keeps_it_for_other_sliders() -> None:
-    simulation = ARM7_LESSON.build_simulation(arm_model("arm7.xml"), Params())
+    simulation = ARM7_LESSON.build_simulation(arm_model("arm7.xml"), Arm7Params())
     simulation.run(0.2)
-    ARM7_LESSON.apply_params(simulation, dataclasses.replace(Params(), trajectory="quintic"))
+    ARM7_LESSON.apply_params(simulation, dataclasses.replace(Arm7Params(), trajectory="quintic"))
     reference = simulation.reference
     assert getattr(reference, "start_time_s", None) == pytest.approx(0.2)
     ARM7_LESSON.apply_params(
-        simulation, dataclasses.replace(Params(), trajectory="quintic", kp=400.0)
+        simulation, dataclasses.replace(Arm7Params(), trajectory="quintic", kp=400.0)
     )
     assert simulation.reference is reference, "a gain change keeps the trajectory"
     result = simulation.run(0.3)
@@ -369,8 +369,9 @@ def test_the_lesson_and_its_run_pickle_for_the_servers_render_process(name: str)
     lesson = pickle.loads(pickle.dumps(LESSONS[name]))
     lesson_run = pickle.loads(pickle.dumps(run(name, duration_s=0.3)))
     assert lesson.name == name and len(lesson_run.result.trace) == 300
-    assert lesson.scope.sample(lesson.build_simulation(lesson.load_model(), Params()))[0] == (
-        pytest.approx(1e3 * Params().initial_error_rad)
+    params = lesson.default_params()
+    assert lesson.scope.sample(lesson.build_simulation(lesson.load_model(), params))[0] == (
+        pytest.approx(1e3 * params.initial_error_rad)
     ), "the scope shows the scope joint's error e0 [mrad] at the start"
 
 
@@ -386,7 +387,7 @@ def test_the_3d_view_draws_the_circle_the_tool_is_asked_to_follow(lesson: Any) -
     import mujoco
 
     assert lesson.scene_paths is not None
-    simulation = lesson.build_simulation(lesson.load_model(), Params(trajectory="circle"))
+    simulation = lesson.build_simulation(lesson.load_model(), lesson.default_params())
     (path,) = lesson.scene_paths(simulation)
     np.testing.assert_allclose(path.points_m[0], path.points_m[-1], atol=1e-12)  # closed
     assert lesson.scene_paths(simulation)[0] is path, "the same path while nothing changes"
@@ -414,20 +415,23 @@ def test_a_joint_space_trajectory_draws_no_tool_path() -> None:
 @pytest.mark.parametrize("lesson", [ARM2_LESSON, ARM7_LESSON], ids=lambda lesson: lesson.name)
 def test_a_run_lasts_until_its_trajectory_ends_and_a_second_more(lesson: Any) -> None:
     arm = ARM2 if lesson is ARM2_LESSON else ARM7
+    first = lesson.default_params()
+    assert first.arm == arm.name
     for trajectory in ("quintic", "circle"):
         for speed in (0.5, 1.0, 2.0):
-            params = dataclasses.replace(Params(), trajectory=trajectory, speed=speed)
+            params = dataclasses.replace(first, trajectory=trajectory, speed=speed)
             end_s = motion_end_s(arm, trajectory, speed)
             assert lesson.duration_for(params) == pytest.approx(end_s + 1.0)
             assert lesson.duration_for(params) <= lesson.duration_s + 1e-12, "within the longest"
-    sines = dataclasses.replace(Params(), trajectory="sines", speed=2.0)
+    sines = dataclasses.replace(first, trajectory="sines", speed=2.0)
     circle = dataclasses.replace(sines, trajectory="circle")
     assert lesson.duration_for(sines) == lesson.duration_for(circle), "the sines run as the circle"
     slowest = max(
-        lesson.duration_for(dataclasses.replace(Params(), trajectory=kind, speed=0.5))
+        lesson.duration_for(dataclasses.replace(first, arm=name, trajectory=kind, speed=0.5))
         for kind in TRAJECTORIES
+        for name in ("arm2", "arm7")
     )
-    assert slowest == pytest.approx(lesson.duration_s), "duration_s is the longest run"
+    assert slowest == pytest.approx(lesson.duration_s), "duration_s is the longest run, any arm"
 
 
 def test_a_headless_run_of_the_default_circle_stops_a_second_after_it() -> None:
@@ -439,7 +443,7 @@ def test_a_headless_run_of_the_default_circle_stops_a_second_after_it() -> None:
 def test_the_torque_limit_scales_every_motor_of_arm7_by_its_own_rating() -> None:
     model = arm_model("arm7.xml")
     rating = np.max(np.abs(model.actuator_ctrlrange), axis=1)
-    params = dataclasses.replace(Params(), torque_limit_scale=0.25, compare_on_sim=False)
+    params = dataclasses.replace(Arm7Params(), torque_limit_scale=0.25, compare_on_sim=False)
     simulation = ARM7_LESSON.build_simulation(model, params)
     np.testing.assert_allclose(simulation.torque_limit_nm, 0.25 * rating)
     assert set(rating.tolist()) == {87.0, 12.0}, "arm7's shoulder and wrist motors differ"

@@ -60,7 +60,7 @@ def test_every_slider_at_either_end_runs_measures_and_draws_without_an_exception
     name: str,
 ) -> None:
     lesson = LESSONS[name]
-    model = lesson.load_model()
+    models: dict[str, Any] = {}  # one per MJCF: a setting may pick another model (Lesson.model_for)
     figure = new_figure()
     failures = []
     for parameter, value in _extremes(lesson):
@@ -68,7 +68,10 @@ def test_every_slider_at_either_end_runs_measures_and_draws_without_an_exception
             continue  # the slow headless extras are exercised by each lesson's own tests
         params = dataclasses.replace(lesson.default_params(), **{parameter: value})
         try:
-            run = run_lesson(lesson, params, model=model)
+            model_file = lesson.model_file_for(params)
+            if model_file not in models:
+                models[model_file] = lesson.load_model(params)
+            run = run_lesson(lesson, params, model=models[model_file])
             lesson.draw_report(figure, run)
             run.as_json()
         except LabError:

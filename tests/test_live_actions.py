@@ -78,11 +78,14 @@ def test_an_action_may_not_take_a_label_the_tab_has_already() -> None:
 
 
 def test_the_payload_actions_set_the_payload_each_arm_is_challenged_with() -> None:
-    for lesson, kg in ((ARM2_LESSON, 1.0), (LESSONS["computed_torque_arm7"], 3.0)):
-        pick_up, drop = lesson.live_actions
-        assert pick_up.label == f"Pick up {kg:g} kg"
-        assert pick_up.changes(Params()) == {"payload_kg": kg}
-        assert drop.changes(dataclasses.replace(Params(), payload_kg=kg)) == {"payload_kg": 0.0}
+    for lesson in (ARM2_LESSON, LESSONS["computed_torque_arm7"]):
+        *pick_ups, drop = lesson.live_actions
+        # Both arms' buttons on either (the tab switches arm): arm2's 1 kg, arm7's 3 kg.
+        for pick_up, kg in zip(pick_ups, (1.0, 3.0), strict=True):
+            assert pick_up.label == f"Pick up {kg:g} kg"
+            assert pick_up.changes(Params()) == {"payload_kg": kg}
+        assert drop.label == "Drop it"
+        assert drop.changes(dataclasses.replace(Params(), payload_kg=3.0)) == {"payload_kg": 0.0}
 
 
 def test_adaptive_arms_buttons_pick_the_payload_up_now_and_drop_it() -> None:

@@ -76,7 +76,12 @@ def build_tab(
         for handle in push.controls.handles.values():
             handle.disabled = True
     report = ReportView(client, frame.report_image, controls.challenges)
-    scope = ScopePanel(client, frame.scope_chart, lesson.scope)
+    scope = ScopePanel(
+        client,
+        frame.scope_chart,
+        lesson.scope_for(context.params()),
+        None if lesson.scope_of is None else lambda: lesson.scope_for(context.params()),
+    )
     tabs = []
     experiments = None
     if lesson.experiments:

@@ -17,11 +17,13 @@ import numpy as np
 import viser
 from mjviser.conversions import is_fixed_body, merge_geoms
 
-from lab.lesson import ScenePath
+from lab.lesson import SceneMarker, ScenePath
 
 #: Where the lesson's paths are drawn in the scene, and how thick [px].
 PATHS_NODE = "/paths"
 PATH_THICKNESS_PX = 3.0
+#: Where the lesson's markers (spheres) are drawn in the scene.
+MARKERS_NODE = "/markers"
 #: Ghost colour (RGB 0–255) and opacity.
 GHOST_COLOR = (60, 160, 255)
 GHOST_OPACITY = 0.35
@@ -55,6 +57,7 @@ class ArmView:
         self._ghost_handles = self._add_ghost()
         self._ghost_q: np.ndarray | None = None
         self._paths: dict[str, np.ndarray] = {}
+        self._markers: dict[str, tuple[viser.IcosphereHandle, float, tuple[int, int, int]]] = {}
         client.scene.add_light_directional(
             "/lights/key", color=(255, 255, 255), intensity=1.2, wxyz=(0.88, -0.28, 0.36, 0.12)
         )
@@ -153,6 +156,33 @@ class ArmView:
                 thickness_units="screen",
             )
             self._paths[name] = path.points_m.copy()
+
+    @property
+    def drawn_markers(self) -> dict[str, tuple[np.ndarray, float]]:
+        """The markers shown: scene name → (centre [m], radius [m]) (copies)."""
+        return {
+            name: (np.array(handle.position, dtype=float), radius)
+            for name, (handle, radius, _) in self._markers.items()
+        }
+
+    def show_markers(self, markers: Sequence[SceneMarker]) -> None:
+        """Draw each marker as a sphere under ``/markers/<name>``: a new one (or one whose size
+        or colour changed) is added, a known one only moved, one no longer given removed."""
+        given = {f"{MARKERS_NODE}/{marker.name}": marker for marker in markers}
+        for name in self._markers.keys() - given.keys():
+            self._client.scene.remove_by_name(name)
+            del self._markers[name]
+        for name, marker in given.items():
+            position = np.asarray(marker.position_m, dtype=float)
+            shown = self._markers.get(name)
+            if shown is not None and (shown[1], shown[2]) == (marker.radius_m, marker.color):
+                if not np.array_equal(shown[0].position, position):
+                    shown[0].position = position
+                continue
+            handle = self._client.scene.add_icosphere(
+                name, radius=marker.radius_m, color=marker.color, position=position
+            )
+            self._markers[name] = (handle, marker.radius_m, marker.color)
 
     def show_push(self, origin_m: np.ndarray, direction: np.ndarray, visible: bool) -> None:
         """An arrow at ``origin_m`` along ``direction`` [m] (a push being applied), or hide it."""

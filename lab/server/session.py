@@ -140,7 +140,7 @@ class LessonSession:
             self._stop,
         )
         self.tab = build_tab(context, frame, self._set_param, self.command)
-        self.view = ArmView(client, model, lesson.camera_position, lesson.camera_look_at)
+        self.view = ArmView(client, model, *lesson.camera_for(self._params))
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
         self.tab.report.start(lesson, executor, client, self.stats, self._stop, on_report)
         self.tab.report.submit(self._params)

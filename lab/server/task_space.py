@@ -1,5 +1,5 @@
 """Task-space interaction in one tab: the draggable target x_d, the hand that pushes the end
-effector, Cartesian push buttons' force, and live force arrows.
+effector, Cartesian push buttons' force, and the lesson's live force arrows and markers.
 
 Threads: viser calls the gizmo callbacks on its thread pool; they only store the newest
 (clamped) position under a lock. The session's simulation thread calls :meth:`apply` before it
@@ -61,12 +61,12 @@ def arrow_vector_m(force_n: np.ndarray) -> np.ndarray:
 
 
 class TaskSpaceControls:
-    """The target gizmo, the hand and the force arrows of one tab.
+    """The target gizmo, the hand, the force arrows and the markers of one tab.
 
     Args:
         client: The tab.
-        lesson: Its lesson (``target``, ``push``, ``force_arrows``): the gizmos move along the
-            axes the target and the push declare.
+        lesson: Its lesson (``target``, ``push``, ``force_arrows``, ``scene_markers``): the
+            gizmos move along the axes the target and the push declare.
         simulation: The tab's simulation (read here for the initial gizmo poses only).
     """
 
@@ -222,8 +222,10 @@ class TaskSpaceControls:
         return self._hand_force_n.copy()
 
     def draw(self, simulation: Simulation, view: Any) -> None:
-        """The lesson's force arrows and their readout; the hand gizmo follows the tip when let
-        go."""
+        """The lesson's force arrows and their readout, its markers; the hand gizmo follows the
+        tip when let go."""
+        if self._lesson.scene_markers is not None:
+            view.show_markers(self._lesson.scene_markers(simulation))
         arrows = self._lesson.force_arrows(simulation) if self._lesson.force_arrows else ()
         drawn: dict[str, ForceArrow] = {}
         for arrow in arrows:

@@ -58,9 +58,15 @@ class JointSpline:
             axis=1,
         )
         h3 = h[:, :, None]
-        self._position = c
-        self._velocity = c[:, 1:] * np.arange(1, 6)[None, :, None] / h3
-        self._acceleration = c[:, 2:] * np.array([2, 6, 12, 20])[None, :, None] / h3**2
+        n = q.shape[1]
+        # q, q̇ and q̈ of interval k in one product: [1, s, …, s⁵] @ combined[k] is (q, q̇, q̈),
+        # shape (3n,) (a controller asks for all three at each instant: one product, not three).
+        combined = np.zeros((len(c), 6, 3 * n))
+        combined[:, :, :n] = c
+        combined[:, :5, n : 2 * n] = c[:, 1:] * np.arange(1, 6)[None, :, None] / h3
+        combined[:, :4, 2 * n :] = c[:, 2:] * np.array([2, 6, 12, 20])[None, :, None] / h3**2
+        self._combined = combined
+        self._n = n
         self._times = times.tolist()
         self._h = h[:, 0].tolist()
         self.times_s, self.q_rad, self.qd_rad_s, self.qdd_rad_s2 = times, q, qd, qdd
@@ -68,6 +74,12 @@ class JointSpline:
         self._zero = np.zeros(q.shape[1])
         self._zero.flags.writeable = False
         self._last_t, self._last_where = math.nan, (-1, 0.0)
+        self._state_t = math.nan
+        self._state: tuple[np.ndarray, np.ndarray, np.ndarray] = (
+            self._first,
+            self._zero,
+            self._zero,
+        )
 
     @property
     def n_joints(self) -> int:
@@ -89,25 +101,34 @@ class JointSpline:
         self._last_t, self._last_where = t_s, where
         return where
 
-    def position_rad(self, t_s: float) -> np.ndarray:
-        """q(t) [rad], shape (n,)."""
+    def state_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q(t) [rad], q̇(t) [rad/s], q̈(t) [rad/s²]), each shape (n,), read-only (computed once
+        per instant: the simulation asks for q and q̇, the controller for q̈)."""
+        if t_s == self._state_t:
+            return self._state
         k, s = self._where(t_s)
         if k < 0:
-            return self._first
-        if k >= len(self._h):
-            return self._last
-        return np.array([1.0, s, s * s, s**3, s**4, s**5]) @ self._position[k]
+            state = (self._first, self._zero, self._zero)
+        elif k >= len(self._h):
+            state = (self._last, self._zero, self._zero)
+        else:
+            s2 = s * s
+            s3 = s2 * s
+            row = np.array((1.0, s, s2, s3, s2 * s2, s3 * s2)) @ self._combined[k]
+            row.flags.writeable = False
+            n = self._n
+            state = (row[:n], row[n : 2 * n], row[2 * n :])
+        self._state_t, self._state = t_s, state
+        return state
+
+    def position_rad(self, t_s: float) -> np.ndarray:
+        """q(t) [rad], shape (n,)."""
+        return self.state_at(t_s)[0]
 
     def velocity_rad_s(self, t_s: float) -> np.ndarray:
         """q̇(t) [rad/s], shape (n,)."""
-        k, s = self._where(t_s)
-        if k < 0 or k >= len(self._h):
-            return self._zero
-        return np.array([1.0, s, s * s, s**3, s**4]) @ self._velocity[k]
+        return self.state_at(t_s)[1]
 
     def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
         """q̈(t) [rad/s²], shape (n,)."""
-        k, s = self._where(t_s)
-        if k < 0 or k >= len(self._h):
-            return self._zero
-        return np.array([1.0, s, s * s, s**3]) @ self._acceleration[k]
+        return self.state_at(t_s)[2]

@@ -58,6 +58,11 @@ u_r = −ρ w/‖w‖ with w = Bᵀ P ẽ instead of the per-joint saturation.
    the chattering (and the torque) explode: (Kd − Λ + ρ/φ)·1 ms has passed 2.
 4. Turn on **compare the four laws** to run all of them on the same trajectory and plant
    (headless, `robot-lab run computed_torque --json` does it by default).
+5. Pick the **arm**: `arm7`, the 7-joint arm in 3D, tracks a circle in a tilted plane (the
+   tab is rebuilt on it, the other values kept; `computed_torque_arm7` is this lesson with arm7
+   first, and `robot-lab run computed_torque --set arm=arm7` runs it headless). The **scope
+   joint** picks the joint the live scope shows; **Pick up** puts the payload on the tool (drawn
+   there as a steel ball of its mass) in mid-run, **Drop it** takes it away.
 """
 
 from __future__ import annotations
@@ -67,38 +72,44 @@ import functools
 
 import mujoco
 import numpy as np
+from matplotlib.figure import Figure
 
 from lab.dynamics import believed_model
+from lab.errors import LabError
 from lab.lesson import (
     Lesson,
+    LessonRun,
     LiveAction,
     LiveScope,
+    SceneMarker,
     ScopeSeries,
     SweepRange,
 )
 from lab.sim.simulation import ProgressCallback, Simulation, SimulationResult
 from lessons.computed_torque import controllers, report
 from lessons.computed_torque.arms import (
-    ARM2,
-    ARM7,
+    ARMS,
     Arm,
     arm_model,
     motion_end_s,
     run_duration_for,
     run_duration_s,
 )
-from lessons.computed_torque.challenges import Thresholds, make_challenges
-from lessons.computed_torque.controllers import build_simulation, desired_path, pd_torque_gains
+from lessons.computed_torque.challenges import CHALLENGES, THRESHOLDS
+from lessons.computed_torque.controllers import desired_path, pd_torque_gains
 from lessons.computed_torque.model import (
     CONTROLLERS,
+    Arm7Params,
     Metrics,
     Params,
     Tracking,
+    arm_of,
     error_step,
+    scope_joint_index,
     tracking,
 )
 
-__all__ = ["ARM2_LESSON", "ARM7_LESSON", "Metrics", "Params", "Tracking", "make_lesson"]
+__all__ = ["ARM2_LESSON", "ARM7_LESSON", "Arm7Params", "Metrics", "Params", "Tracking"]
 
 
 def compare(
@@ -118,7 +129,7 @@ def compare(
             continue
         varied = dataclasses.replace(params, controller=law, compare_on_sim=False)
         if duration > 0:
-            run = build_simulation(arm, model, varied).run(duration)
+            run = controllers.build_simulation(arm, model, varied).run(duration)
             compared[law] = tracking(arm, varied, run)
         else:
             compared[law] = Tracking.not_measured()
@@ -128,9 +139,10 @@ def compare(
 
 
 def measure(
-    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+    params: Params, result: SimulationResult, progress: ProgressCallback | None = None
 ) -> Metrics:
     """This run's tracking and error step; with ``compare_on_sim`` every law's tracking."""
+    arm = arm_of(params)
     pd_gains = pd_torque_gains(arm, _believed(arm, params.mass_error_pct), params)
     comparison = compare(arm, params, result, progress) if params.compare_on_sim else {}
     return Metrics(
@@ -146,6 +158,50 @@ def _believed(arm: Arm, mass_error_pct: float) -> mujoco.MjModel:
     return believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
 
 
+# -- the arm's functions: each reads the arm from the parameters ------------------------------------
+
+
+def build_simulation(model: mujoco.MjModel, params: Params) -> Simulation:
+    """The simulation on ``params``' arm; ``model`` must be that arm's (see ``model_file_of``)."""
+    arm = arm_of(params)
+    if model.nu != arm.n_joints:
+        raise LabError(
+            f"arm={arm.name} runs on {arm.model_file} ({arm.n_joints} motors); the model given "
+            f"has {model.nu}"
+        )
+    return controllers.build_simulation(arm, model, params)
+
+
+def apply_params(simulation: Simulation, params: Params) -> None:
+    controllers.apply_params(arm_of(params), simulation, params)
+
+
+def new_step(simulation: Simulation, params: Params) -> None:
+    controllers.restart(arm_of(params), simulation, params)
+
+
+def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    report.draw_report(arm_of(run.params), figure, run)
+
+
+def duration_for(params: Params) -> float:
+    """A run with ``params``: its trajectory at its speed, then a second at rest [s]."""
+    return run_duration_for(arm_of(params), params.trajectory, params.speed)
+
+
+def model_file_of(params: Params) -> str:
+    """The MJCF of the chosen arm (the lesson's ``model_for``)."""
+    return arm_of(params).model_file
+
+
+def camera_of(
+    params: Params,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The chosen arm's initial camera (position, look-at point) [m]."""
+    arm = arm_of(params)
+    return arm.camera_position, arm.camera_look_at
+
+
 # -- the live scope --------------------------------------------------------------------------------
 
 
@@ -156,8 +212,10 @@ def sample_joint(joint: int, simulation: Simulation) -> tuple[float, ...]:
     return (1e3 * float(q_ref[joint] - q[joint]), float(simulation.tau_nm[joint]))
 
 
+@functools.cache
 def make_scope(joint: int) -> LiveScope:
-    """The live scope on one joint (module-level functions: a lesson pickles by reference)."""
+    """The live scope on one joint (0-based; one scope per joint, so that an unchanged choice
+    gives the same scope; module-level functions: a lesson pickles by reference)."""
     return LiveScope(
         series=(
             ScopeSeries(f"e{joint + 1} [mrad]", "left", "#ff7f0e"),
@@ -170,26 +228,57 @@ def make_scope(joint: int) -> LiveScope:
     )
 
 
+def scope_of(params: Params) -> LiveScope:
+    """The scope on the picked joint (``scope_joint``) of the chosen arm."""
+    return make_scope(scope_joint_index(arm_of(params), params))
+
+
+# -- the payload: buttons and the ball drawn at the tool -------------------------------------------
+
+#: The payload is drawn as a ball of steel of its mass [kg/m³] (1 kg: 31 mm in radius, 3 kg: 45 mm).
+PAYLOAD_DENSITY_KG_M3 = 7850.0
+#: The site the payload sits at (``lab.dynamics.with_payload``'s default).
+TOOL_SITE = "ee"
+
+
+def payload_radius_m(payload_kg: float) -> float:
+    """The radius of a steel ball of ``payload_kg`` [m]: (3 m / 4πρ)^(1/3)."""
+    return float((3.0 * payload_kg / (4.0 * np.pi * PAYLOAD_DENSITY_KG_M3)) ** (1.0 / 3.0))
+
+
+def carried_kg(simulation: Simulation) -> float:
+    """The payload the plant carries now [kg]: its tool body's mass over the nominal one's."""
+    body = int(simulation.model.site_bodyid[simulation.model.site(TOOL_SITE).id])
+    return float(simulation.model.body_mass[body] - simulation.nominal_model.body_mass[body])
+
+
+def payload_marker(simulation: Simulation) -> tuple[SceneMarker, ...]:
+    """The payload as a ball at the tool point while it is carried (nothing without one)."""
+    payload_kg = carried_kg(simulation)
+    if payload_kg < 1e-9:
+        return ()
+    tool = simulation.data.site(TOOL_SITE).xpos
+    return (SceneMarker("payload", tool.copy(), payload_radius_m(payload_kg), (70, 70, 80)),)
+
+
 def holding(payload_kg: float, params: Params) -> dict[str, float]:
     """A live action's change: the tool holds ``payload_kg`` from now (0: drops it)."""
     return {"payload_kg": payload_kg}
 
 
-def payload_actions(payload_kg: float) -> tuple[LiveAction[Params], ...]:
-    """The live buttons that pick the payload up mid-run and drop it again."""
+def payload_actions(payloads_kg: tuple[float, ...]) -> tuple[LiveAction[Params], ...]:
+    """The live buttons that pick up each payload mid-run, and drop it again."""
     return (
-        LiveAction(
-            f"Pick up {payload_kg:g} kg",
-            functools.partial(holding, payload_kg),
-            f"The tool holds {payload_kg:g} kg now; no controller's model knows it.",
+        *(
+            LiveAction(
+                f"Pick up {kg:g} kg",
+                functools.partial(holding, kg),
+                f"The tool holds {kg:g} kg now; no controller's model knows it.",
+            )
+            for kg in payloads_kg
         ),
         LiveAction("Drop it", functools.partial(holding, 0.0), "The payload is dropped."),
     )
-
-
-def duration_for(arm: Arm, params: Params) -> float:
-    """A run with ``params``: its trajectory at its speed, then a second at rest [s]."""
-    return run_duration_for(arm, params.trajectory, params.speed)
 
 
 def divergence_hint(params: Params) -> str:
@@ -198,32 +287,27 @@ def divergence_hint(params: Params) -> str:
     return "Lower Kp (the sampled loop needs √Kp well below 1000 rad/s) or raise the torque limit."
 
 
-def make_lesson(
-    arm: Arm,
-    name: str,
-    title: str,
-    thresholds: Thresholds,
-    camera_position: tuple[float, float, float],
-    camera_look_at: tuple[float, float, float],
-) -> Lesson[Params, Metrics]:
-    """One arm's lesson: everything but the arm, the camera and the thresholds is shared.
+def make_lesson(name: str, title: str, params_type: type[Params]) -> Lesson[Params, Metrics]:
+    """The lesson with ``params_type``'s arm first: every arm-dependent function reads the arm
+    from the parameters, so that a lesson switches arm with its ``arm`` setting.
 
     Every function is a module-level one or a partial of one: the server's render process gets
     the lesson pickled, which pickles functions by reference (a closure would not cross)."""
+    first = ARMS[params_type().arm]
     return Lesson(
         name=name,
         title=title,
-        summary=f"Trajectory tracking on the {arm.model_file.removesuffix('.xml')}: PD + gravity, "
-        "PD+, computed torque and its robust term, with a model error.",
+        summary="Trajectory tracking on the 2-link or the 7-joint arm: PD + gravity, PD+, "
+        "computed torque and its robust term, with a model error.",
         narrative=__doc__ or "",
-        params_type=Params,
-        model_file=arm.model_file,
-        duration_s=run_duration_s(arm),
-        build_simulation=functools.partial(build_simulation, arm),
-        apply_params=functools.partial(controllers.apply_params, arm),
-        measure=functools.partial(measure, arm),
-        challenges=make_challenges(thresholds),
-        draw_report=functools.partial(report.draw_report, arm),
+        params_type=params_type,
+        model_file=first.model_file,
+        duration_s=max(run_duration_s(arm) for arm in ARMS.values()),
+        build_simulation=build_simulation,
+        apply_params=apply_params,
+        measure=measure,
+        challenges=CHALLENGES,
+        draw_report=draw_report,
         sweep_metrics=(
             ("rms_error_rad", "largest per-joint RMS error [rad]"),
             ("max_tool_error_m", "largest tool error [m]"),
@@ -238,54 +322,26 @@ def make_lesson(
             SweepRange("rho", 0.0, 100.0),
             SweepRange("boundary_layer", 0.005, 0.5),
         ),
-        new_step=functools.partial(controllers.restart, arm),
-        camera_position=camera_position,
-        camera_look_at=camera_look_at,
-        scope=make_scope(arm.scope_joint),
+        new_step=new_step,
+        camera_position=first.camera_position,
+        camera_look_at=first.camera_look_at,
+        camera_of=camera_of,
+        scope=scope_of(params_type()),
+        scope_of=scope_of,
         scene_paths=desired_path,
+        scene_markers=payload_marker,
         divergence_hint=divergence_hint,
         headless_defaults=(("compare_on_sim", True),),
-        run_duration=functools.partial(duration_for, arm),
-        live_actions=payload_actions(thresholds.payload_kg),
+        run_duration=duration_for,
+        live_actions=payload_actions(tuple(sorted({t.payload_kg for t in THRESHOLDS.values()}))),
+        model_for=model_file_of,
     )
 
 
-ARM2_LESSON = make_lesson(
-    ARM2,
-    "computed_torque",
-    "Computed torque on the 2-link arm",
-    Thresholds(
-        model_error_pct=20.0,
-        computed_tool_mm=4.0,
-        payload_kg=1.0,
-        robust_tool_mm=2.0,
-        robust_chattering=1e-3,
-        lag_factor=5.0,
-    ),
-    # As the LQR arm lesson: the arm and its circle (centre (0.5, 0.65) m, r 0.12 m) in view.
-    camera_position=(0.35, -2.0, 1.0),
-    camera_look_at=(0.35, 0.0, 0.85),
-)
-
-ARM7_LESSON = make_lesson(
-    ARM7,
-    "computed_torque_arm7",
-    "Computed torque on the 7-joint arm",
-    Thresholds(
-        model_error_pct=20.0,
-        computed_tool_mm=2.5,
-        payload_kg=3.0,
-        robust_tool_mm=0.5,
-        robust_chattering=1e-3,
-        lag_factor=5.0,
-    ),
-    # The arm (x 0–0.55 m, z 0–0.9 m with its pedestal) and the tilted circle (x 0.45–0.55,
-    # y ±0.12, z 0.59–0.81 m), seen from the front right so that the circle's plane (normal
-    # (1, 0, 0.5)) faces the camera: 1.45 m from the arm's middle (checked in a MuJoCo render
-    # at 1366 × 768 with a 57° vertical field of view).
-    camera_position=(1.25, -0.85, 1.05),
-    camera_look_at=(0.3, 0.0, 0.55),
-)
+#: The lesson, the 2-link arm first.
+ARM2_LESSON = make_lesson("computed_torque", "Computed torque on the 2-link arm", Params)
+#: The same lesson with the 7-joint arm first (``arm`` = ``arm7``).
+ARM7_LESSON = make_lesson("computed_torque_arm7", "Computed torque on the 7-joint arm", Arm7Params)
 
 #: The 2-link lesson (``lessons.computed_torque.LESSON``, as every lesson module has one).
 LESSON = ARM2_LESSON

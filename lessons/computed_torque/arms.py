@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from lab.errors import LabError
 from lab.lesson import ScenePath
 from lab.sim.assets import load_model
 from lab.sim.reference import Reference
@@ -38,6 +39,7 @@ class Arm:
     """One arm of the lesson and its trajectories.
 
     Attributes:
+        name: The ``arm`` parameter's value (``arm2``, ``arm7``).
         model_file: MJCF file in ``assets/``.
         home_rad: Where every trajectory starts [rad], shape (n,).
         quintic_end_rad: Where the quintic ends [rad], shape (n,).
@@ -46,9 +48,12 @@ class Arm:
         circle_period_s: The circle's period at speed 1 [s].
         circle_normal: The circle plane's normal (world), shape (3,).
         circle_axes: The task axes the circle is resolved on (world indices).
-        scope_joint: The joint the live scope shows.
+        scope_joint: The joint the live scope shows by default (1-based, as the picker).
+        camera_position: The live view's initial camera [m], world frame …
+        camera_look_at: … and the point it looks at [m].
     """
 
+    name: str
     model_file: str
     home_rad: tuple[float, ...]
     quintic_end_rad: tuple[float, ...]
@@ -58,13 +63,20 @@ class Arm:
     circle_normal: tuple[float, float, float]
     circle_axes: tuple[int, ...]
     scope_joint: int
+    camera_position: tuple[float, float, float]
+    camera_look_at: tuple[float, float, float]
 
     @property
     def home(self) -> np.ndarray:
         return np.array(self.home_rad)
 
+    @property
+    def n_joints(self) -> int:
+        return len(self.home_rad)
+
 
 ARM2 = Arm(
+    name="arm2",
     model_file="arm2.xml",
     home_rad=(0.5, 0.8),
     quintic_end_rad=(1.3, 0.3),
@@ -73,10 +85,14 @@ ARM2 = Arm(
     circle_period_s=0.8,
     circle_normal=(0.0, -1.0, 0.0),
     circle_axes=(0, 2),
-    scope_joint=0,
+    scope_joint=1,
+    # As the LQR arm lesson: the arm and its circle (centre (0.5, 0.65) m, r 0.12 m) in view.
+    camera_position=(0.35, -2.0, 1.0),
+    camera_look_at=(0.35, 0.0, 0.85),
 )
 
 ARM7 = Arm(
+    name="arm7",
     model_file="arm7.xml",
     home_rad=(0.0, 0.6, 0.0, 1.2, 0.0, 1.3416, 0.7854),
     quintic_end_rad=(0.6, 0.3, 0.3, 1.6, 0.3, 1.0, 0.3),
@@ -94,8 +110,19 @@ ARM7 = Arm(
     # A tilted plane in front of the arm: the circle moves the tool in x, y and z.
     circle_normal=(1.0, 0.0, 0.5),
     circle_axes=(0, 1, 2),
-    scope_joint=1,
+    scope_joint=2,
+    # The arm (x 0–0.55 m, z 0–0.9 m with its pedestal) and the tilted circle (x 0.45–0.55,
+    # y ±0.12, z 0.59–0.81 m), seen from the front right so that the circle's plane (normal
+    # (1, 0, 0.5)) faces the camera: 1.45 m from the arm's middle (checked in a MuJoCo render
+    # at 1366 × 768 with a 57° vertical field of view).
+    camera_position=(1.25, -0.85, 1.05),
+    camera_look_at=(0.3, 0.0, 0.55),
 )
+
+#: The arms by the ``arm`` parameter's value.
+ARMS = {arm.name: arm for arm in (ARM2, ARM7)}
+#: The most joints an arm has (the scope's joint picker offers 1 … this).
+MAX_JOINTS = max(arm.n_joints for arm in ARMS.values())
 
 
 @functools.cache
@@ -165,6 +192,14 @@ def motion_end_s(arm: Arm, kind: str, speed: float, start_time_s: float = 0.0) -
     if kind == "circle":
         return start_time_s + (CIRCLE_REVOLUTIONS + 2) * arm.circle_period_s / speed
     return float("inf")
+
+
+def arm_named(name: str) -> Arm:
+    """The arm called ``name`` (``arm2`` or ``arm7``)."""
+    try:
+        return ARMS[name]
+    except KeyError:
+        raise LabError(f"arm={name}: not an arm; valid: {' | '.join(ARMS)}") from None
 
 
 def run_duration_s(arm: Arm) -> float:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,18 @@ from lab.parameters import choice, slider, toggle
 from lab.results import flattened
 from lab.sim.simulation import SimulationResult
 from lab.sim.trace import Trace
-from lessons.computed_torque.arms import TRAJECTORIES, Arm, arm_model, motion_end_s, tool_position_m
+from lessons.computed_torque.arms import (
+    ARM2,
+    ARM7,
+    ARMS,
+    MAX_JOINTS,
+    TRAJECTORIES,
+    Arm,
+    arm_model,
+    arm_named,
+    motion_end_s,
+    tool_position_m,
+)
 
 #: The four laws, in the order the comparison lists them.
 CONTROLLERS = ("pd_gravity", "pd_feedforward", "computed_torque", "robust")
@@ -32,10 +44,38 @@ SKIP_S = 0.2
 CHATTER_ABOVE_HZ = 25.0
 
 
+#: The scope joint picker's options: "1" … the most joints an arm has.
+SCOPE_JOINTS = tuple(str(k) for k in range(1, MAX_JOINTS + 1))
+
+
+def arm_choice(default: str) -> Any:
+    return choice(
+        default,
+        tuple(ARMS),
+        label="arm",
+        help="The planar 2-link arm or the 7-joint arm in 3D (the live tab is rebuilt on it, "
+        "the other values kept)",
+        group="Plant",
+    )
+
+
+def scope_joint_choice(default: str) -> Any:
+    return choice(
+        default,
+        SCOPE_JOINTS,
+        label="scope joint",
+        help="The joint whose error and torque the live scope and the report's torque panel "
+        "show (and whose initial error the step metrics read); arm2 has two: 3–7 show its "
+        "joint 2",
+        group="Report",
+    )
+
+
 @dataclass(frozen=True)
 class Params:
     """The lesson's parameters (the public headless interface, the same for both arms)."""
 
+    arm: str = arm_choice(ARM2.name)
     controller: str = choice(
         "computed_torque",
         CONTROLLERS,
@@ -184,11 +224,32 @@ class Params:
         "by default headless)",
         group="Report",
     )
+    scope_joint: str = scope_joint_choice(str(ARM2.scope_joint))
 
     @property
     def kd_used(self) -> float:
         """Kd [1/s]: 2√Kp when critically damped, else the slider."""
         return 2.0 * math.sqrt(self.kp) if self.critically_damped else self.kd
+
+
+@dataclass(frozen=True)
+class Arm7Params(Params):
+    """The same parameters with the 7-joint arm (and its shoulder in the scope) as the defaults:
+    the ``computed_torque_arm7`` lesson."""
+
+    arm: str = arm_choice(ARM7.name)
+    scope_joint: str = scope_joint_choice(str(ARM7.scope_joint))
+
+
+def arm_of(params: Params) -> Arm:
+    """The arm ``params`` run on."""
+    return arm_named(params.arm)
+
+
+def scope_joint_index(arm: Arm, params: Params) -> int:
+    """The 0-based index of the joint the scope shows: ``scope_joint`` − 1, at most the arm's
+    last joint."""
+    return min(int(params.scope_joint), arm.n_joints) - 1
 
 
 @dataclass(frozen=True)
@@ -223,7 +284,7 @@ class Metrics:
     """One run's metrics.
 
     Attributes:
-        step: The scope joint's initial error dying out, read as a step: y = e0 − e(t) rises
+        step: The scope joint's (``scope_joint``) initial error dying out, read as a step: y = e0 − e(t) rises
             from 0 to e0 (settling: |e| < 2 % of e0; overshoot: e crossing zero; steady-state
             error: e at the end). NaN with no initial error.
         tracking: The tracking metrics (in the JSON: its keys at the top level).
@@ -277,7 +338,7 @@ def error_step(arm: Arm, params: Params, result: SimulationResult) -> StepMetric
     trace = result.trace
     if result.diverged or len(trace) < 10 or params.initial_error_rad == 0:
         return StepMetrics.not_measured()
-    joint = arm.scope_joint
+    joint = scope_joint_index(arm, params)
     e0 = params.initial_error_rad
     error = trace.q_ref[:, joint] - trace.q[:, joint]
     return step_metrics(trace.t_s, e0 - error, e0, u=trace.tau, step_time_s=0.0, y_initial=0.0)

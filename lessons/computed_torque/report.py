@@ -11,9 +11,17 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from lab.lesson import LessonRun
+from lab.plots.envelope import min_max_envelope
 from lessons.computed_torque.arms import Arm, motion_end_s
 from lessons.computed_torque.controllers import lesson_trajectory
-from lessons.computed_torque.model import CHATTER_ABOVE_HZ, CONTROLLERS, Metrics, Params, Tracking
+from lessons.computed_torque.model import (
+    CHATTER_ABOVE_HZ,
+    CONTROLLERS,
+    Metrics,
+    Params,
+    Tracking,
+    scope_joint_index,
+)
 
 JOINT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
 TERM_STYLES = {
@@ -52,17 +60,23 @@ def initial_error_rate(arm: Arm, params: Params, trace_qd0: np.ndarray) -> np.nd
     return np.asarray(lesson_trajectory(arm, params).velocity_rad_s(0.0) - trace_qd0)
 
 
-def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
+def _line(axes: Axes, t_s: np.ndarray, values: np.ndarray, **style: object) -> None:
+    """One trace, thinned to its min–max envelope at the axes' resolution (every peak kept)."""
+    axes.plot(*min_max_envelope(t_s, values), **style)  # type: ignore[arg-type]
+
+
+def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray) -> None:
     params, trace = run.params, run.result.trace
     error = trace.q_ref - trace.q
+    t = trace.t_s[shown]
     predict = params.controller == "computed_torque" and len(trace) > 1
     rate = initial_error_rate(arm, params, trace.qd[0]) if predict else None
     for j in range(error.shape[1]):
         color = JOINT_COLORS[j % len(JOINT_COLORS)]
-        axes.plot(trace.t_s, 1e3 * error[:, j], color=color, linewidth=1.2, label=f"joint {j + 1}")
+        _line(axes, t, 1e3 * error[shown, j], color=color, linewidth=1.2, label=f"joint {j + 1}")
         if rate is not None:
-            e = predicted_error(trace.t_s, params.kp, params.kd_used, error[0, j], rate[j])
-            axes.plot(trace.t_s, 1e3 * e, color=color, linewidth=1.0, linestyle="--", alpha=0.8)
+            e = predicted_error(t, params.kp, params.kd_used, error[0, j], rate[j])
+            _line(axes, t, 1e3 * e, color=color, linewidth=1.0, linestyle="--", alpha=0.8)
     axes.axhline(0.0, color="#777777", linewidth=0.6)
     axes.set_ylabel("e = q_d − q [mrad]", fontsize=8)
     axes.tick_params(labelbottom=False)
@@ -72,13 +86,14 @@ def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
     axes.tick_params(labelsize=7)
 
 
-def _draw_torque(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics]) -> None:
+def _draw_torque(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray) -> None:
     trace = run.result.trace
-    joint = arm.scope_joint
+    joint = scope_joint_index(arm, run.params)
+    t = trace.t_s[shown]
     for name, values in trace.terms.items():
         color, label = TERM_STYLES.get(name, ("#777777", name))
-        axes.plot(trace.t_s, values[:, joint], color=color, linewidth=1.0, label=label)
-    axes.plot(trace.t_s, trace.tau[:, joint], color="#111111", linewidth=1.3, label="τ applied")
+        _line(axes, t, values[shown, joint], color=color, linewidth=1.0, label=label)
+    _line(axes, t, trace.tau[shown, joint], color="#111111", linewidth=1.3, label="τ applied")
     axes.set_ylabel(f"joint {joint + 1} torque [N·m]", fontsize=8)
     axes.set_xlabel("time [s]", fontsize=8, labelpad=1)
     axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=3)
@@ -133,12 +148,13 @@ def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> No
     text_axes = figure.add_subplot(grid[2])
     trace = run.result.trace
     if len(trace) > 1:
-        _draw_errors(error_axes, arm, run)
-        _draw_torque(torque_axes, arm, run)
         # The rest after the motion says little: show up to half a second after it.
         end = min(
             float(trace.t_s[-1]), motion_end_s(arm, run.params.trajectory, run.params.speed) + 0.5
         )
+        shown = trace.t_s <= end
+        _draw_errors(error_axes, arm, run, shown)
+        _draw_torque(torque_axes, arm, run, shown)
         error_axes.set_xlim(0.0, end)
     text_axes.axis("off")
     text = metrics_text(run)

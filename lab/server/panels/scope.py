@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -68,10 +69,22 @@ class ScopePanel:
         client: The tab.
         chart: The tab's uPlot chart; it is set up for this lesson's series and axes.
         scope: What to plot (the lesson's declaration).
+        current_scope: What to plot now (the lesson's ``scope_for`` of the tab's settings), or
+            None for ``scope`` always. Read on the simulation thread at each sample: when it
+            changes (another joint picked) the history is dropped and the chart set up anew.
     """
 
-    def __init__(self, client: viser.ClientHandle, chart: Any, scope: LiveScope) -> None:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        chart: Any,
+        scope: LiveScope,
+        current_scope: Callable[[], LiveScope] | None = None,
+    ) -> None:
+        self._client = client
         self._scope = scope
+        self._current_scope = current_scope
+        self._new_chart = False
         self._lock = threading.Lock()
         self._gate = UpdateGate()
         self._samples: deque[tuple[float, ...]] = deque(maxlen=int(SCOPE_WINDOW_S / SCOPE_SAMPLE_S))
@@ -80,11 +93,20 @@ class ScopePanel:
         self._last_rebuild_s = -math.inf
         self._ranges: dict[str, tuple[float, float]] = {}
         self.handle = chart
-        with client.atomic():  # series and data of one length, in one message to the page
+        self._set_up_chart()
+
+    def _set_up_chart(self) -> None:
+        chart = self.handle
+        with self._client.atomic():  # series and data of one length, in one message to the page
             chart.series = self._series()
             chart.axes = self._axes()
             chart.scales = self._scales()
-            chart.data = tuple(np.zeros(2) for _ in range(len(scope.series) + 1))
+            chart.data = tuple(np.zeros(2) for _ in range(len(self._scope.series) + 1))
+
+    @property
+    def scope(self) -> LiveScope:
+        """What the scope plots now."""
+        return self._scope
 
     def _series(self) -> tuple[dict[str, Any], ...]:
         series: list[dict[str, Any]] = [{"label": "t − now [s]"}]
@@ -141,6 +163,14 @@ class ScopePanel:
         t = simulation.time_s
         if t < self._next_sample_t:
             return
+        if self._current_scope is not None:
+            scope = self._current_scope()
+            if scope != self._scope:
+                with self._lock:
+                    self._scope = scope
+                    self._samples.clear()
+                    self._ranges = {}
+                    self._new_chart = True
         values = self._scope.sample(simulation)
         with self._lock:
             self._samples.append((t, *values))
@@ -170,6 +200,13 @@ class ScopePanel:
         if now_s - self._last_refresh_s < SCOPE_REFRESH_S:
             return False
         self._last_refresh_s = now_s
+        if self._new_chart:
+            with self._gate.update() as is_open:
+                if not is_open:
+                    return False
+                self._new_chart = False
+                self._set_up_chart()
+                self._last_rebuild_s = now_s
         samples = self.samples
         if len(samples) < 2:
             return True
