@@ -315,8 +315,10 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
     section(f"4. Every lesson: run, report and graded run (median of {rounds})")
     figure = new_figure()
     for name, lesson in LESSONS.items():
-        model = lesson.load_model()
         params = lesson.default_params()
+        model = lesson.load_model(params)
+        # The run's own length (a lesson's run_duration may be shorter than duration_s).
+        duration = lesson.duration_for(params)
         run_lesson(lesson, params, model=model)  # warm-up
         rtf, draw, graded = [], [], []
         for _ in range(rounds):
@@ -326,7 +328,7 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
             lesson.draw_report(figure, run)
             figure_to_rgb(figure)
             t2 = time.perf_counter()
-            rtf.append(lesson.duration_s / (t1 - t0))
+            rtf.append(duration / (t1 - t0))
             draw.append(t2 - t1)
         if lesson.headless_defaults:
             extras = dataclasses.replace(params, **dict(lesson.headless_defaults))
@@ -342,6 +344,8 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
         summary.add(
             f"4. {name}: draw + rasterise", ms(med(draw)), f"max {ms(max(draw))}", "—", None
         )
+        if name == "computed_torque":
+            computed_torque_breakdown()
         if name in LESSON_RTF_TARGETS:  # a lesson's own target (issue #13: arm7 at 1 kHz)
             target = LESSON_RTF_TARGETS[name]
             summary.add(
@@ -351,6 +355,47 @@ def bench_lessons(summary: Summary, rounds: int = 5) -> None:
                 f"≥ {target:g}×",
                 med(rtf) >= target,
             )
+
+
+def computed_torque_breakdown(reps: int = 5) -> None:
+    """What one computed-torque report costs, per arm (issue #13): the run (and its real-time
+    factor), the drawing, rasterising and JPEG, as the report worker does them (in-process)."""
+    import dataclasses
+
+    from viser._scene_api import _encode_image_binary
+
+    from lab.lesson import run_lesson
+    from lab.plots.render import figure_to_rgb, new_figure
+    from lessons.computed_torque import LESSON, Params
+
+    for arm in ("arm2", "arm7"):
+        base = dataclasses.replace(Params(), arm=arm)
+        model = LESSON.load_model(base)
+        figure = new_figure()
+        times: dict[str, list[float]] = {"run": [], "draw": [], "rasterise": [], "jpeg": []}
+        rtf = []
+        for k in range(reps + 1):
+            params = dataclasses.replace(base, kp=800.0 + k)  # a slider moved: a new run
+            t0 = time.perf_counter()
+            run = run_lesson(LESSON, params, model=model)
+            t1 = time.perf_counter()
+            LESSON.draw_report(figure, run)
+            t2 = time.perf_counter()
+            image = figure_to_rgb(figure)
+            t3 = time.perf_counter()
+            _encode_image_binary(image, "jpeg", jpeg_quality=88)
+            t4 = time.perf_counter()
+            if k == 0:
+                continue  # warm-up
+            for key, value in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+                times[key].append(value)
+            rtf.append(LESSON.duration_for(params) / (t1 - t0))
+        parts = ", ".join(f"{key} {ms(med(v))}" for key, v in times.items())
+        total = med([sum(parts_) for parts_ in zip(*times.values(), strict=True)])
+        print(
+            f"  computed_torque arm={arm}: {parts}; total {ms(total)} "
+            f"(run RTF {med(rtf):.1f}×, median of {reps})"
+        )
 
 
 def bench_adaptive_arm(summary: Summary, rounds: int = 5, duration_s: float = 10.0) -> None:
