@@ -24,17 +24,14 @@ from lab.lesson import LiveScope, ScopeSeries, run_lesson
 from lab.server.app import LabServer
 from lab.server.panels.scope import ScopePanel
 from lessons import LESSONS
-from lessons.computed_torque import (
-    ARM2_LESSON,
-    ARM7_LESSON,
+from lessons.computed_torque import ARM2_LESSON, ARM7_LESSON, Arm7Params, Params
+from lessons.computed_torque.arms import ARM2, ARM7, arm_model
+from lessons.computed_torque.live import (
     PAYLOAD_DENSITY_KG_M3,
-    Arm7Params,
-    Params,
     make_scope,
     payload_marker,
     payload_radius_m,
 )
-from lessons.computed_torque.arms import ARM2, ARM7, arm_model
 
 ARM7_PARAMS = dataclasses.replace(Params(), arm="arm7", compare_on_sim=False)
 
@@ -271,3 +268,25 @@ def test_the_tab_switches_arm_live_and_picks_a_joint_and_shows_the_payload(lab) 
 #: Where arm7's tool is while it goes round its circle: near the home tool point (0.55, 0, 0.6)
 #: m, within the circle's diameter and the initial error's reach [m].
 ARM7_TOOL_REACH_M = (np.array([0.55, 0.0, 0.6]), 0.35)
+
+
+def test_a_lesson_without_the_per_setting_hooks_keeps_its_camera_and_scope() -> None:
+    lesson = LESSONS["pid_terms"]
+    params = lesson.default_params()
+    assert lesson.camera_for(params) == (lesson.camera_position, lesson.camera_look_at)
+    assert lesson.scope_for(params) is lesson.scope
+
+
+@pytest.mark.parametrize(
+    ("position", "radius", "named"),
+    [
+        ((0.0, 0.0), 0.1, "position_m"),
+        ((0.0, 0.0, 1.0), 0.0, "radius_m"),
+        ((0.0, math.nan, 1.0), 0.1, "position_m"),
+    ],
+)
+def test_a_marker_refuses_a_bad_position_or_radius_naming_it(position, radius, named) -> None:
+    from lab.lesson import SceneMarker
+
+    with pytest.raises(LabError, match=named):
+        SceneMarker("ball", np.array(position), radius)
