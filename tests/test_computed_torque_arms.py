@@ -290,3 +290,16 @@ def test_a_marker_refuses_a_bad_position_or_radius_naming_it(position, radius, n
 
     with pytest.raises(LabError, match=named):
         SceneMarker("ball", np.array(position), radius)
+
+
+def test_a_report_drawn_on_a_reused_figure_is_the_one_a_fresh_figure_draws() -> None:
+    from lab.plots.render import figure_to_rgb, new_figure
+
+    first = run_lesson(ARM2_LESSON, ARM7_PARAMS, duration_s=0.6)
+    second = run_lesson(ARM2_LESSON, dataclasses.replace(ARM7_PARAMS, kp=400.0), duration_s=0.6)
+    reused, fresh = new_figure(), new_figure()
+    ARM2_LESSON.draw_report(reused, first)
+    figure_to_rgb(reused)
+    ARM2_LESSON.draw_report(reused, second)  # the same shape: its artists are reused
+    ARM2_LESSON.draw_report(fresh, second)
+    np.testing.assert_array_equal(figure_to_rgb(reused), figure_to_rgb(fresh))

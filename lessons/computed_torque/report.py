@@ -1,17 +1,26 @@
 """The report: each joint's tracking error (with the linear prediction for computed torque), the
-scope joint's torque split into its terms, and the metrics (and the comparison) as a table."""
+scope joint's torque split into its terms, and the metrics (and the comparison) as a table.
+
+The axes, lines and legends are built once per figure and shape of report (the arm's joints, the
+law's terms, the prediction or not; kept in :func:`~lab.plots.render.figure_state`): a new run
+of the same shape only sets their data, limits and texts. Each trace is drawn as its min–max
+envelope over the shown window (every peak kept, a few points per pixel column)."""
 
 from __future__ import annotations
 
 import cmath
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
 
 from lab.lesson import LessonRun
 from lab.plots.envelope import min_max_envelope
+from lab.plots.render import figure_state
 from lessons.computed_torque.arms import Arm, motion_end_s
 from lessons.computed_torque.controllers import lesson_trajectory
 from lessons.computed_torque.model import (
@@ -60,46 +69,6 @@ def initial_error_rate(arm: Arm, params: Params, trace_qd0: np.ndarray) -> np.nd
     return np.asarray(lesson_trajectory(arm, params).velocity_rad_s(0.0) - trace_qd0)
 
 
-def _line(axes: Axes, t_s: np.ndarray, values: np.ndarray, **style: object) -> None:
-    """One trace, thinned to its min–max envelope at the axes' resolution (every peak kept)."""
-    axes.plot(*min_max_envelope(t_s, values), **style)  # type: ignore[arg-type]
-
-
-def _draw_errors(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray) -> None:
-    params, trace = run.params, run.result.trace
-    error = trace.q_ref - trace.q
-    t = trace.t_s[shown]
-    predict = params.controller == "computed_torque" and len(trace) > 1
-    rate = initial_error_rate(arm, params, trace.qd[0]) if predict else None
-    for j in range(error.shape[1]):
-        color = JOINT_COLORS[j % len(JOINT_COLORS)]
-        _line(axes, t, 1e3 * error[shown, j], color=color, linewidth=1.2, label=f"joint {j + 1}")
-        if rate is not None:
-            e = predicted_error(t, params.kp, params.kd_used, error[0, j], rate[j])
-            _line(axes, t, 1e3 * e, color=color, linewidth=1.0, linestyle="--", alpha=0.8)
-    axes.axhline(0.0, color="#777777", linewidth=0.6)
-    axes.set_ylabel("e = q_d − q [mrad]", fontsize=8)
-    axes.tick_params(labelbottom=False)
-    note = " (dashed: ë + Kd ė + Kp e = 0 from e(0), ė(0))" if predict else ""
-    axes.set_title(f"{params.controller} on the {params.trajectory}{note}", fontsize=8, loc="left")
-    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=min(4, error.shape[1]))
-    axes.tick_params(labelsize=7)
-
-
-def _draw_torque(axes: Axes, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray) -> None:
-    trace = run.result.trace
-    joint = scope_joint_index(arm, run.params)
-    t = trace.t_s[shown]
-    for name, values in trace.terms.items():
-        color, label = TERM_STYLES.get(name, ("#777777", name))
-        _line(axes, t, values[shown, joint], color=color, linewidth=1.0, label=label)
-    _line(axes, t, trace.tau[shown, joint], color="#111111", linewidth=1.3, label="τ applied")
-    axes.set_ylabel(f"joint {joint + 1} torque [N·m]", fontsize=8)
-    axes.set_xlabel("time [s]", fontsize=8, labelpad=1)
-    axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=3)
-    axes.tick_params(labelsize=7)
-
-
 def _row(name: str, tracking: Tracking) -> str:
     return (
         f"{name[:15]:15s} {1e3 * tracking.rms_error_rad:7.2f} {1e3 * tracking.max_tool_error_m:7.2f} "
@@ -128,9 +97,35 @@ def metrics_text(run: LessonRun[Params, Metrics]) -> str:
     return "\n".join(lines)
 
 
-def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> None:
-    """Errors, the scope joint's torque terms and the metrics table."""
-    figure.clear()  # the server reuses one figure per lesson
+STATE_KEY = "computed_torque_report"
+
+
+@dataclass
+class _Report:
+    """The persistent artists of one report figure, for one shape of report.
+
+    Attributes:
+        shape: (joints, the law's term names, whether the prediction is drawn).
+    """
+
+    shape: tuple[int, tuple[str, ...], bool]
+    error_axes: Axes
+    torque_axes: Axes
+    errors: list[Line2D]
+    predictions: list[Line2D]
+    terms: list[Line2D]
+    applied: Line2D
+    table: Text
+    status: Text
+
+    def is_on(self, figure: Figure) -> bool:
+        return self.error_axes.figure is figure and self.error_axes in figure.axes
+
+
+def _build(figure: Figure, shape: tuple[int, tuple[str, ...], bool]) -> _Report:
+    """The axes, one line per trace and the legends, without data."""
+    n_joints, term_names, predict = shape
+    figure.clear()
     # Placed by hand (the lab's figures are constrained): the table's row is the table's room.
     figure.set_layout_engine("none")
     grid = figure.add_gridspec(
@@ -146,21 +141,95 @@ def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> No
     error_axes = figure.add_subplot(grid[0])
     torque_axes = figure.add_subplot(grid[1], sharex=error_axes)
     text_axes = figure.add_subplot(grid[2])
+    errors, predictions = [], []
+    for j in range(n_joints):
+        color = JOINT_COLORS[j % len(JOINT_COLORS)]
+        errors += error_axes.plot([], [], color=color, linewidth=1.2, label=f"joint {j + 1}")
+        if predict:
+            predictions += error_axes.plot(
+                [], [], color=color, linewidth=1.0, linestyle="--", alpha=0.8
+            )
+    error_axes.axhline(0.0, color="#777777", linewidth=0.6)
+    error_axes.set_ylabel("e = q_d − q [mrad]", fontsize=8)
+    error_axes.tick_params(labelbottom=False, labelsize=7)
+    error_axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=min(4, n_joints))
+    terms = []
+    for name in term_names:
+        color, label = TERM_STYLES.get(name, ("#777777", name))
+        terms += torque_axes.plot([], [], color=color, linewidth=1.0, label=label)
+    (applied,) = torque_axes.plot([], [], color="#111111", linewidth=1.3, label="τ applied")
+    torque_axes.set_xlabel("time [s]", fontsize=8, labelpad=1)
+    torque_axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=3)
+    torque_axes.tick_params(labelsize=7)
+    text_axes.axis("off")
+    # Below the torque axes' time label.
+    table = text_axes.text(0.0, 0.8, "", va="top", ha="left", fontsize=6.5, family="monospace")
+    status = text_axes.set_title("", fontsize=7, loc="left")
+    return _Report(
+        shape, error_axes, torque_axes, errors, predictions, terms, applied, table, status
+    )
+
+
+def _show(line: Line2D, t_s: np.ndarray, values: np.ndarray) -> None:
+    """One trace as its min–max envelope at the axes' resolution (every peak kept)."""
+    line.set_data(*min_max_envelope(t_s, values))
+
+
+def _show_errors(
+    report: _Report, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray
+) -> None:
+    params, trace = run.params, run.result.trace
+    error = trace.q_ref - trace.q
+    t = trace.t_s[shown]
+    for j, line in enumerate(report.errors):
+        _show(line, t, 1e3 * error[shown, j])
+    if report.predictions:
+        rate = initial_error_rate(arm, params, trace.qd[0])
+        for j, line in enumerate(report.predictions):
+            e = predicted_error(t, params.kp, params.kd_used, error[0, j], rate[j])
+            _show(line, t, 1e3 * e)
+    note = " (dashed: ë + Kd ė + Kp e = 0 from e(0), ė(0))" if report.predictions else ""
+    report.error_axes.set_title(
+        f"{params.controller} on the {params.trajectory}{note}", fontsize=8, loc="left"
+    )
+
+
+def _show_torque(
+    report: _Report, arm: Arm, run: LessonRun[Params, Metrics], shown: np.ndarray
+) -> None:
     trace = run.result.trace
-    if len(trace) > 1:
+    joint = scope_joint_index(arm, run.params)
+    t = trace.t_s[shown]
+    for line, values in zip(report.terms, trace.terms.values(), strict=True):
+        _show(line, t, values[shown, joint])
+    _show(report.applied, t, trace.tau[shown, joint])
+    report.torque_axes.set_ylabel(f"joint {joint + 1} torque [N·m]", fontsize=8)
+
+
+def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> None:
+    """Errors, the scope joint's torque terms and the metrics table."""
+    trace = run.result.trace
+    drawn = len(trace) > 1
+    predict = drawn and run.params.controller == "computed_torque"
+    shape = (arm.n_joints, tuple(trace.terms) if drawn else (), predict)
+    report = figure_state(figure).get(STATE_KEY)
+    if report is None or not report.is_on(figure) or report.shape != shape:
+        report = figure_state(figure)[STATE_KEY] = _build(figure, shape)
+    if drawn:
         # The rest after the motion says little: show up to half a second after it.
         end = min(
             float(trace.t_s[-1]), motion_end_s(arm, run.params.trajectory, run.params.speed) + 0.5
         )
         shown = trace.t_s <= end
-        _draw_errors(error_axes, arm, run, shown)
-        _draw_torque(torque_axes, arm, run, shown)
-        error_axes.set_xlim(0.0, end)
-    text_axes.axis("off")
+        _show_errors(report, arm, run, shown)
+        _show_torque(report, arm, run, shown)
+        for axes in (report.error_axes, report.torque_axes):
+            axes.relim()
+            axes.autoscale_view()
+        report.error_axes.set_xlim(0.0, end)
     text = metrics_text(run)
     if run.diverged and run.result.divergence is not None:
         text = f"diverged: {run.result.divergence.reason}\n" + text
-    # Below the torque axes' time label.
-    text_axes.text(0.0, 0.8, text, va="top", ha="left", fontsize=6.5, family="monospace")
-    if not math.isfinite(run.metrics.tracking.rms_error_rad):
-        text_axes.set_title("not measured (diverged or too short)", fontsize=7, loc="left")
+    report.table.set_text(text)
+    measured = math.isfinite(run.metrics.tracking.rms_error_rad)
+    report.status.set_text("" if measured else "not measured (diverged or too short)")
