@@ -303,3 +303,16 @@ def test_a_report_drawn_on_a_reused_figure_is_the_one_a_fresh_figure_draws() -> 
     ARM2_LESSON.draw_report(reused, second)  # the same shape: its artists are reused
     ARM2_LESSON.draw_report(fresh, second)
     np.testing.assert_array_equal(figure_to_rgb(reused), figure_to_rgb(fresh))
+
+
+def test_a_following_tabs_scope_takes_up_the_scope_it_mirrors() -> None:
+    one = LiveScope((ScopeSeries("a"),), lambda simulation: (1.0,), "a")
+    two = LiveScope((ScopeSeries("b"),), lambda simulation: (2.0,), "b")
+    current = [one]
+    chart = _Chart()
+    panel = ScopePanel(_Client(), chart, one, lambda: current[0])  # type: ignore[arg-type]
+    current[0] = two  # the presenter picked another joint
+    panel.mirror([(0.0, 2.0), (0.01, 2.0)])
+    assert panel.scope is two and len(panel.samples) == 2
+    assert panel.refresh(100.0)
+    assert [entry["label"] for entry in chart.series[1:]] == ["b"]  # type: ignore[attr-defined]

@@ -163,14 +163,7 @@ class ScopePanel:
         t = simulation.time_s
         if t < self._next_sample_t:
             return
-        if self._current_scope is not None:
-            scope = self._current_scope()
-            if scope != self._scope:
-                with self._lock:
-                    self._scope = scope
-                    self._samples.clear()
-                    self._ranges = {}
-                    self._new_chart = True
+        self._follow_scope()
         values = self._scope.sample(simulation)
         with self._lock:
             self._samples.append((t, *values))
@@ -185,9 +178,23 @@ class ScopePanel:
     def mirror(self, samples: list[tuple[float, ...]]) -> None:
         """Hold ``samples`` (another tab's :attr:`samples`) in place of this scope's own: a
         following tab shows the scope it follows."""
+        self._follow_scope()
         with self._lock:
             self._samples.clear()
             self._samples.extend(samples)
+
+    def _follow_scope(self) -> None:
+        """Take up the lesson's current scope if the settings changed it (another joint picked):
+        the history is dropped and the chart set up anew at the next refresh."""
+        if self._current_scope is None:
+            return
+        scope = self._current_scope()
+        if scope != self._scope:
+            with self._lock:
+                self._scope = scope
+                self._samples.clear()
+                self._ranges = {}
+                self._new_chart = True
 
     @property
     def samples(self) -> list[tuple[float, ...]]:
