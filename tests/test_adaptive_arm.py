@@ -27,13 +27,16 @@ Run = LessonRun[Params, Metrics]
 
 @pytest.fixture(scope="module")
 def default_run() -> Run:
-    """The default: Slotine–Li, exciting, 1 kg held from the start, guess 30 % off, 30 s."""
-    return run_lesson(LESSON, Params())
+    """The default: Slotine–Li, exciting, 1 kg held from the start, guess 30 % off, 30 s (with
+    the comparison, as ``robot-lab run`` does)."""
+    return run_lesson(LESSON, Params(compare_on_sim=True))
 
 
 @pytest.fixture(scope="module")
 def not_exciting_run() -> Run:
-    return run_lesson(LESSON, Params(trajectory="not_exciting"), duration_s=12.0)
+    return run_lesson(
+        LESSON, Params(trajectory="not_exciting", compare_on_sim=True), duration_s=12.0
+    )
 
 
 @pytest.fixture(scope="module")

@@ -60,3 +60,16 @@ def test_the_report_prints_the_runs_own_numbers_and_draws(
 def test_the_non_exciting_report_says_the_estimates_need_not_converge() -> None:
     run = run_lesson(LESSON, Params(trajectory="not_exciting"), duration_s=0.5)
     assert "need not converge (no PE)" in metrics_text(run)
+
+
+def test_with_the_comparison_off_the_table_says_so_and_nothing_is_beaten(
+    short_run: LessonRun[Params, Metrics],
+) -> None:
+    """The browser's default: one run, no computed-torque row to compare (headless turns it on)."""
+    metrics = short_run.metrics
+    assert set(metrics.comparison) == {"slotine_li"}, "only the run's own row"
+    assert metrics.comparison["slotine_li"] == metrics.tracking
+    assert "CT wrong model (comparison off)" in metrics_text(short_run)
+    passed = {challenge.name: challenge.passed for challenge in short_run.challenges}
+    assert passed["beats_the_wrong_model"] is False, "nothing to beat without the comparison"
+    assert dict(LESSON.headless_defaults) == {"compare_on_sim": True}, "robot-lab run compares"

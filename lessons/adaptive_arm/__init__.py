@@ -42,9 +42,10 @@ error poles at −Λ) on the initial guess, fixed: the same model Slotine–Li s
    a mrad, every inertial θ̂ ends within 5 % of MuJoCo's θ (the damping within 30 %) and the
    payload estimate within 2 % of 1 kg. What error is left is the 1 ms sample-and-hold: the
    law with the exact θ and no adaptation does no better.
-2. Compare the table's second row: computed torque with the initial guess, on the same run,
-   has over a hundred times the error (its wrong model misses the payload's gravity and the
-   joints' damping).
+2. Tick **compare with computed torque** (on by default in `robot-lab run`) and read the
+   table's second row: computed torque with the initial guess, on the same run, has over a
+   hundred times the error (its wrong model misses the payload's gravity and the joints'
+   damping).
 3. Pick **not_exciting**: the shoulder swings slowly and the elbow holds. The error still
    converges (to a few µrad), but θ̂1 and the damping stay far from the truth: nothing in the
    motion tells them apart. Holding the arm against gravity still identifies θ3 and θ4 — and so
@@ -164,6 +165,8 @@ LESSON: Lesson[Params, Metrics] = Lesson(
     sweep_parameters=("log10_gamma", "payload_kg", "initial_estimate_error_pct", "lambda_", "kd"),
     camera_position=(0.35, -2.0, 1.0),
     camera_look_at=(0.35, 0.0, 0.85),
+    # The comparison doubles a run: headless only by default (the live report stays quick).
+    headless_defaults=(("compare_on_sim", True),),
     scope=SCOPE,
     scene_paths=payload_marker,
     live_actions=LIVE_ACTIONS,

@@ -25,8 +25,11 @@ def payload_learned(params: Params, metrics: Metrics) -> bool:
 
 
 def beats_the_wrong_model(params: Params, metrics: Metrics) -> bool:
-    adaptive = metrics.comparison["slotine_li"].rms_error_rad
-    fixed = metrics.comparison["computed_torque_wrong_model"].rms_error_rad
+    compared = metrics.comparison
+    if not ({"slotine_li", "computed_torque_wrong_model"} <= set(compared)):
+        return False  # the comparison is off: nothing to beat
+    adaptive = compared["slotine_li"].rms_error_rad
+    fixed = compared["computed_torque_wrong_model"].rms_error_rad
     return params.initial_estimate_error_pct >= 20.0 and adaptive < BEAT_FACTOR * fixed
 
 
@@ -41,8 +44,8 @@ CHALLENGES: tuple[Challenge[Params, Metrics], ...] = (
     Challenge(
         "beats_the_wrong_model",
         "Adapt beats a wrong model",
-        f"With the initial guess ≥ 20 % off: Slotine–Li's RMS error below {BEAT_FACTOR:g}× "
-        "computed torque's on the same run",
+        f"With the initial guess ≥ 20 % off and the comparison on: Slotine–Li's RMS error "
+        f"below {BEAT_FACTOR:g}× computed torque's on the same run",
         beats_the_wrong_model,
     ),
 )

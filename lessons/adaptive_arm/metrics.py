@@ -71,7 +71,8 @@ class Metrics:
         payload_estimate_kg: (θ̂3 − θ3 of the empty arm) / l2: the payload the estimate of link
             2's first moment implies [kg] (NaN for computed torque).
         payload_true_kg: What the plant carries at the end [kg].
-        comparison: Both controllers' tracking on the same trajectory, plant and pick-up.
+        comparison: Controller → its tracking on the same trajectory, plant and pick-up: this
+            run's own, and with ``compare_on_sim`` the other controller's.
         theta_true_history: θ of the plant at every sample, shape (N, 6) (for the report).
     """
 
@@ -124,14 +125,17 @@ def initial_error_step(params: Params, result: SimulationResult) -> StepMetrics:
 
 
 def compare(params: Params, result: SimulationResult) -> dict[str, Tracking]:
-    """Both controllers' tracking on the same run (the other one runs as long as this did)."""
+    """This run's tracking; with ``compare_on_sim`` also the other controller's on the same
+    trajectory and plant (it runs as long as this one did)."""
     compared: dict[str, Tracking] = {}
     ran_s = float(result.trace.t_s[-1]) + 0.001 if len(result.trace) else 0.0
     for law in CONTROLLERS:
         if law == params.controller:
             compared[law] = tracking(result)
+        elif not params.compare_on_sim:
+            continue
         elif ran_s > 0:
-            varied = dataclasses.replace(params, controller=law)
+            varied = dataclasses.replace(params, controller=law, compare_on_sim=False)
             compared[law] = tracking(build_simulation(arm_model(), varied).run(ran_s))
         else:
             compared[law] = Tracking.not_measured()

@@ -150,6 +150,13 @@ class Params:
         help="Standard deviation of the noise on each measured angle",
         group="Plant",
     )
+    compare_on_sim: bool = toggle(
+        False,
+        label="compare with computed torque",
+        help="Also run the other controller on this trajectory and plant (one more run as long "
+        "as this one; on by default headless)",
+        group="Report",
+    )
 
     @property
     def gamma(self) -> float:

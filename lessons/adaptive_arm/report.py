@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from lab.lesson import LessonRun
 from lab.plots.parameter_estimates import draw_parameter_estimates
 from lab.regressor import PARAMETER_LABELS
-from lessons.adaptive_arm.metrics import Metrics, Tracking
+from lessons.adaptive_arm.metrics import Metrics
 from lessons.adaptive_arm.model import CONTROLLERS, Params
 
 JOINT_COLORS = ("#1f77b4", "#ff7f0e")
@@ -26,9 +26,12 @@ def metrics_text(run: LessonRun[Params, Metrics]) -> str:
     params, metrics = run.params, run.metrics
     lines = ["2nd half [mrad]   rms e1  rms e2   max e"]
     for law in CONTROLLERS:
-        tracking = metrics.comparison.get(law, Tracking.not_measured())
-        e1, e2 = (1e3 * value for value in tracking.rms_error_per_joint_rad)
         mark = ">" if law == params.controller else " "
+        if law not in metrics.comparison:
+            lines.append(f"{mark} {SHORT_NAMES[law]:14s} (comparison off)")
+            continue
+        tracking = metrics.comparison[law]
+        e1, e2 = (1e3 * value for value in tracking.rms_error_per_joint_rad)
         lines.append(
             f"{mark} {SHORT_NAMES[law]:14s} {e1:7.3f} {e2:7.3f} {1e3 * tracking.max_error_rad:7.3f}"
         )
