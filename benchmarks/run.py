@@ -1,11 +1,13 @@
 """Benchmarks of the lab: headless speed, slider → plot latency, scene rate to 10 tabs.
 
     python benchmarks/run.py            # all of them (about 15 minutes)
-    python benchmarks/run.py --only 2   # one of them (1 … 11; comma-separated)
+    python benchmarks/run.py --only 2   # one of them (1 … 12; comma-separated)
 
 6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time per step
 (``mpc.py``); 9 is the swing-up NMPC's solve time per step; 10 is one student's lab, CPU and
-memory (``per_student.py``); 11 is the adaptive_arm loop's speed.
+memory (``per_student.py``); 11 is the adaptive_arm loop's speed; 12 (not in the default set)
+is benchmark 1's control step against an older revision, ``--baseline REV``, in one process
+(``step_baseline.py``).
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -833,6 +835,7 @@ def main() -> int:
     from mpc import bench_mpc
     from per_student import bench_per_student
     from soak import bench_load, bench_soak
+    from step_baseline import bench_step_baseline
 
     # A session's frame loop can queue one last pose after its tab closed (teardown race in
     # lab.server.session): viser warns once per run; not a benchmark result.
@@ -845,6 +848,9 @@ def main() -> int:
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
     parser.add_argument("--clients", type=int, default=10, help="clients in benchmark 3")
+    parser.add_argument(
+        "--baseline", default="main", help="the revision benchmark 12 compares the step with"
+    )
     args = parser.parse_args()
     chosen = {part.strip() for part in args.only.split(",")}
     load = os.getloadavg()
@@ -865,6 +871,7 @@ def main() -> int:
         ("9", bench_swing_up),
         ("10", bench_per_student),
         ("11", bench_adaptive_arm),
+        ("12", lambda summary: bench_step_baseline(summary, args.baseline)),
     ]
     for key, bench in steps:
         if key not in chosen:
