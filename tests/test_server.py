@@ -270,14 +270,27 @@ def test_picking_another_lesson_rebuilds_the_tab_around_it() -> None:
         lab_server.stop()
 
 
+@pytest.fixture(scope="module")
+def every_lesson_server() -> Iterator[LabServer]:
+    """One server, and so one render process, for every lesson's tab: a server of its own per
+    lesson spent ~4 s of each case starting its render process before the first report."""
+    lab_server = LabServer(LESSONS, "pid_terms", port=0)
+    try:
+        yield lab_server
+    finally:
+        lab_server.stop()
+
+
 @pytest.mark.parametrize("lesson_name", list(LESSONS))
 def test_every_lesson_builds_its_controls_in_a_tab_and_reacts_to_a_value_change(
-    lesson_name: str,
+    every_lesson_server: LabServer, lesson_name: str
 ) -> None:
     from lab.parameters import param_specs
 
     lesson = LESSONS[lesson_name]
-    lab_server = LabServer(LESSONS, lesson_name, port=0)
+    lab_server = every_lesson_server
+    wait_until(lambda: not lab_server.sessions, what="the previous lesson's tab to close")
+    lab_server.default_lesson = lesson_name  # what a new tab opens
     try:
         with ProtocolClient(lab_server.url) as tab:
             wait_until(lambda: len(lab_server.sessions) == 1, what=f"the {lesson_name} session")
@@ -302,9 +315,10 @@ def test_every_lesson_builds_its_controls_in_a_tab_and_reacts_to_a_value_change(
             )
             wait_until(lambda: session.stats.reports > reports, 30, f"a new {lesson_name} report")
             wait_until(lambda: session.stats.frames > 5, what="live frames")
+            assert session.lesson.name == lesson_name, f"the tab opened {session.lesson.name}"
             assert np.all(np.isfinite(session.simulation.q_rad))
     finally:
-        lab_server.stop()
+        lab_server.default_lesson = "pid_terms"
 
 
 @pytest.mark.parametrize("render_processes", [0, 1])
