@@ -253,12 +253,6 @@ class Simulation:
         )
         self._torque_limit_nm = limit
         self._limits = config.limits
-        #: The divergence bounds as plain floats: |q|, |q̇|, |q − q_ref| [rad, rad/s, rad].
-        self._bounds = (
-            float(config.limits.max_abs_q_rad),
-            float(config.limits.max_abs_qd_rad_s),
-            float(config.limits.max_abs_error_rad),
-        )
         self._torque_limit_list = [float(value) for value in limit]
         if hasattr(self, "_measurements"):
             self._resize_delay_line()
@@ -417,19 +411,17 @@ class Simulation:
         q_ref = reference.position_rad(t)
         qd_ref = reference.velocity_rad_s(t)
         observation = (t, q_measured, qd_measured, q_ref, qd_ref, sensors_measured)
-        # Unpacked as a tuple: one operation where three attribute loads cost three.
-        tau, terms, signals = self._controller.compute(_new_tuple(Observation, observation))
+        command = self._controller.compute(_new_tuple(Observation, observation))
         if self._signals_unchecked:
-            self._check_signals(signals)
-        self._latest_signals = signals
-        tau_command = tau.tolist()
+            self._check_signals(command.signals)
+        self._latest_signals = command.signals
+        tau_command = command.tau.tolist()
         if not math.isfinite(sum(tau_command)):
             return Divergence(t, "the controller commanded a NaN or infinite torque")
-        n = self.n_joints
-        if len(tau_command) != n:
+        if len(tau_command) != self.n_joints:
             raise LabError(
                 f"{type(self._controller).__name__} commanded {len(tau_command)} torques for "
-                f"{n} actuated joints"
+                f"{self.n_joints} actuated joints"
             )
         alpha, applied, limits, ctrl = (
             self._lag_alpha,
@@ -437,7 +429,7 @@ class Simulation:
             self._torque_limit_list,
             self._ctrl,
         )
-        for j in range(n):
+        for j in range(self.n_joints):
             u, limit = tau_command[j], limits[j]
             saturated = -limit if u < -limit else (limit if u > limit else u)
             applied[j] += alpha * (saturated - applied[j])
@@ -459,42 +451,20 @@ class Simulation:
             ]
             if self.n_sensors:
                 row += sensors_true.tolist()
-            self.recorder.append(row, terms, signals)
+            self.recorder.append(row, command.terms, command.signals)
         mujoco.mj_step(self.model, data, self._substeps)
-        return self._check_divergence(t + self.dt_s, q_ref_values)
-
-    def _check_divergence(
-        self, expected_time_s: float, q_ref_rad: list[float]
-    ) -> Divergence | None:
-        """:func:`check_state` of the state just stepped to, the healthy case made cheap.
-
-        A few comparisons of plain floats against the bounds the config cached (every one
-        that :func:`check_state` makes, loosely: a NaN fails them all) and :func:`check_state`,
-        which finds the reason, only if one fails or MuJoCo's warning counters are due to be
-        read: this halves the check's cost, measured at 1 kHz on the joint.
-        """
-        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
-        q_rad = qpos if self._all_qpos_actuated else self._read_q().tolist()
-        time_s = self.data.time
         self._steps_done += 1
-        warnings_due = self._steps_done % _WARNING_CHECK_PERIOD == 0
-        max_q, max_qd, max_error = self._bounds
-        healthy = not warnings_due and time_s >= expected_time_s - 1e-9
-        for value in qvel:
-            if not -max_qd <= value <= max_qd:
-                healthy = False
-        for value in qpos:
-            if not -max_q <= value <= max_q:
-                healthy = False
-        # Not strict (a keyword argument costs ~0.2 µs here): both are the actuated joints.
-        for q, q_ref in zip(q_rad, q_ref_rad, strict=False):
-            if not abs(q - q_ref) <= max_error:
-                healthy = False
-        if healthy:
-            return None
-        warnings = self.data.warning.number.tolist() if warnings_due else None
-        limits = self._limits
-        return check_state(expected_time_s, time_s, qpos, qvel, limits, q_rad, q_ref_rad, warnings)
+        qpos = self._qpos.tolist()
+        return check_state(
+            t + self.dt_s,
+            data.time,
+            qpos,
+            self._qvel.tolist(),
+            self._limits,
+            qpos if self._all_qpos_actuated else self._read_q().tolist(),
+            q_ref_values,
+            data.warning.number.tolist() if self._steps_done % _WARNING_CHECK_PERIOD == 0 else None,
+        )
 
     def _measure(
         self, q_rad: np.ndarray, qd_rad_s: np.ndarray, sensors: np.ndarray
