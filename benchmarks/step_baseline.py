@@ -82,7 +82,7 @@ def _raw_step_s(steps: int) -> float:
 
 
 def bench_step_baseline(
-    summary: Any, revision: str, rounds: int = 15, duration_s: float = 3.0
+    summary: Any, revision: str, rounds: int = 25, duration_s: float = 3.0
 ) -> None:
     """Print, per pid_terms case, both trees' step ÷ raw mj_step and their ratio (medians)."""
     print(f"\n=== 12. pid_terms control step: this tree against {revision} ===", flush=True)
@@ -96,10 +96,14 @@ def bench_step_baseline(
     ):
         _step_s(before, params, 0.5), _step_s(now, params, 0.5)  # warm-up
         old_x, new_x, gain = [], [], []
-        for _ in range(rounds):
+        for k in range(rounds):
             raw_before = _raw_step_s(steps)
-            old_s, old_trace = _step_s(before, params, duration_s)
-            new_s, new_trace = _step_s(now, params, duration_s)
+            if k % 2:  # either tree first in turn: a machine that speeds up or slows down
+                new_s, new_trace = _step_s(now, params, duration_s)  # within a round favours
+                old_s, old_trace = _step_s(before, params, duration_s)  # neither
+            else:
+                old_s, old_trace = _step_s(before, params, duration_s)
+                new_s, new_trace = _step_s(now, params, duration_s)
             raw_s = (raw_before + _raw_step_s(steps)) / 2
             old_x.append(old_s / raw_s)
             new_x.append(new_s / raw_s)
