@@ -5,8 +5,10 @@
 
 6 and 7 are the soak and load runs (``soak.py``); 8 is linear MPC's solve time per step
 (``mpc.py``); 9 is the swing-up NMPC's solve time per step; 10 is one student's lab, CPU and
-memory (``per_student.py``); 11 is the adaptive_arm loop's speed; 13 is a classroom: a presenter,
-29 followers and 300 sandboxes coming and going (``classroom.py``).
+memory (``per_student.py``); 11 is the adaptive_arm loop's speed; 12 (not in the default set)
+is benchmark 1's control step against an older revision, ``--baseline REV``, in one process
+(``step_baseline.py``); 13 is a classroom: a presenter, 29 followers and 300 sandboxes coming
+and going (``classroom.py``).
 
 Prints medians over repeated runs with their spread and a summary table. Asserts nothing and
 exits 0. The machine is shared and noisy, so where it helps a ratio is measured in the same run
@@ -880,6 +882,7 @@ def main() -> int:
     from mpc import bench_mpc
     from per_student import bench_per_student
     from soak import bench_load, bench_soak
+    from step_baseline import bench_step_baseline
 
     # A session's frame loop can queue one last pose after its tab closed (teardown race in
     # lab.server.session): viser warns once per run; not a benchmark result.
@@ -892,6 +895,9 @@ def main() -> int:
     parser.add_argument("--tabs", type=int, default=20, help="tabs in benchmark 7")
     parser.add_argument("--seconds", type=float, default=120.0, help="length of benchmark 7 [s]")
     parser.add_argument("--clients", type=int, default=10, help="clients in benchmark 3")
+    parser.add_argument(
+        "--baseline", default="main", help="the revision benchmark 12 compares the step with"
+    )
     args = parser.parse_args()
     chosen = {part.strip() for part in args.only.split(",")}
     load = os.getloadavg()
@@ -912,6 +918,7 @@ def main() -> int:
         ("9", bench_swing_up),
         ("10", bench_per_student),
         ("11", bench_adaptive_arm),
+        ("12", lambda summary: bench_step_baseline(summary, args.baseline)),
         ("13", lambda summary: bench_classroom(summary, cycles=args.cycles)),
     ]
     for key, bench in steps:
