@@ -433,3 +433,32 @@ def test_the_projector_flag_is_a_flag_of_the_tab_not_a_parameter_or_a_note() -> 
     assert not wants_projector("projector=0") and not wants_projector(None)
     link = read_link("?lesson=lqr&projector=1", LESSONS, "pid_terms")
     assert link.lesson == "lqr" and link.notes == ()
+
+
+def test_a_follower_sees_the_payload_the_presenter_picks_up_and_the_presenters_camera() -> None:
+    server = LabServer(LESSONS, "computed_torque", port=0, render_processes=0, present=True)
+    try:
+        with ProtocolClient(server.url) as presenter_tab:
+            wait_until(lambda: server.presenter_session() is not None)
+            with ProtocolClient(server.follower_url or "") as follower_tab:
+                follow(server, set())
+                start = len(follower_tab.received)
+                presenter_tab.click_button(presenter_tab.gui_uuid("Now"), "Pick up 1 kg")
+                follower_tab.wait_for(
+                    lambda m: (
+                        m.get("type") == "IcosphereMessage"
+                        and str(m.get("name", "")).startswith("/markers/")
+                    ),
+                    start=start,
+                    timeout_s=20.0,
+                )
+                session = the_session(server)
+                position, _ = LESSONS["computed_torque"].camera_for(session.params)
+                camera = [
+                    m
+                    for m in follower_tab.messages()
+                    if "position" in m and m.get("type", "").startswith("SetCamera")
+                ]
+                assert camera and tuple(camera[-1]["position"]) == pytest.approx(position)
+    finally:
+        server.stop()

@@ -188,6 +188,7 @@ class FollowerView:
                 mujoco.mj_kinematics(session.model, mirror.data)
                 mirror.view.update(mirror.data, shown.q_ref_rad, session.simulation.qpos_index)
                 mirror.view.show_paths(shown.paths)
+                mirror.view.show_markers(shown.markers)
 
             version = shared_scene(session).draw(
                 self, shown, self.client, draw_own, mirror.scene_version
@@ -258,7 +259,7 @@ class FollowerView:
         layout = build_tab(
             context, self.frame, self._refuse_change, self._refuse_action, read_only=True
         )
-        view = ArmView(client, session.model, lesson.camera_position, lesson.camera_look_at)
+        view = ArmView(client, session.model, *lesson.camera_for(session.params))
         self._mirror = _Mirror(session, layout, view, mujoco.MjData(session.model))
         LOGGER.info("tab %s follows the presenter's %s", client.client_id, lesson.name)
         return self._mirror

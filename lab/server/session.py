@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from lab.lesson import Lesson, ScenePath
+from lab.lesson import Lesson, SceneMarker, ScenePath
 from lab.server.frame import TabFrame
 from lab.server.layout import TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
@@ -72,12 +72,14 @@ class ShownFrame:
         qpos: MuJoCo's ``qpos`` (a copy).
         q_ref_rad: The reference the ghost shows [rad] (a copy).
         paths: The lesson's scene paths drawn.
+        markers: The lesson's scene markers drawn.
     """
 
     time_s: float
     qpos: np.ndarray
     q_ref_rad: np.ndarray
     paths: tuple[ScenePath, ...] = ()
+    markers: tuple[SceneMarker, ...] = ()
 
 
 class LessonSession:
@@ -235,8 +237,15 @@ class LessonSession:
         if self.lesson.scene_paths is not None:
             paths = tuple(self.lesson.scene_paths(simulation))
             self.view.show_paths(paths)
+        markers: tuple[SceneMarker, ...] = ()
+        if self.lesson.scene_markers is not None:
+            markers = tuple(self.lesson.scene_markers(simulation))
         self.shown = ShownFrame(
-            simulation.time_s, simulation.data.qpos.copy(), np.array(q_ref, dtype=float), paths
+            simulation.time_s,
+            simulation.data.qpos.copy(),
+            np.array(q_ref, dtype=float),
+            paths,
+            markers,
         )
         if self.tab.scope.refresh(frame_start):
             self.tab.controls.show_live(simulation.time_s, self.stats.real_time_factor)
