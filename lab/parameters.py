@@ -40,6 +40,7 @@ class ParamSpec:
         help: One sentence for a tooltip and ``--help``.
         options: Allowed values (choices).
         group: Heading the widget is shown under (e.g. "Controller", "Plant").
+        whole: A count (a horizon's steps): a value between whole numbers is rounded to one.
     """
 
     name: str
@@ -53,6 +54,7 @@ class ParamSpec:
     help: str = ""
     options: tuple[str, ...] = ()
     group: str = "Parameters"
+    whole: bool = False
 
     @property
     def range_text(self) -> str:
@@ -80,9 +82,12 @@ def slider(
     label: str,
     help: str,
     group: str = "Parameters",
+    whole: bool = False,
 ) -> Any:
-    """A float parameter shown as a slider."""
-    spec = ParamSpec("", label, "float", float(default), low, high, step, unit, help, group=group)
+    """A float parameter shown as a slider (``whole``: a count, rounded to a whole number)."""
+    spec = ParamSpec(
+        "", label, "float", float(default), low, high, step, unit, help, group=group, whole=whole
+    )
     return dataclasses.field(default=float(default), metadata={"spec": spec})
 
 
@@ -164,6 +169,8 @@ def coerce_value(spec: ParamSpec, raw: object) -> Any | None:
     value = float(raw)
     if not math.isfinite(value):
         return None
+    if spec.whole:  # (a count typed or dragged between whole numbers: 40.6 steps → 41)
+        value = float(round(value))
     return min(max(value, spec.low), spec.high)
 
 

@@ -93,6 +93,7 @@ class Params:
         label="horizon N",
         help="How many MPC periods the QP predicts; N × period is how far ahead MPC looks",
         group="Controller",
+        whole=True,
     )
     mpc_rate_hz: float = slider(
         100.0,

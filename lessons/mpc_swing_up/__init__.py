@@ -121,6 +121,7 @@ class Params:
         label="horizon N",
         help="Nodes in the MPC's horizon, one MPC period apart (40 at 20 Hz is 2 s)",
         group="MPC",
+        whole=True,
     )
     mpc_rate_hz: float = slider(
         20.0,
