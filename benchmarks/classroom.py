@@ -12,7 +12,7 @@ page's own rendering is not counted):
    wall second of the lab's process tree) and RSS, with its growth over the window.
 2. **Presenting**: the presenter moves Kp ``changes`` times, 2 s apart; for each change and each
    follower, the time from the presenter's send to the follower receiving the new report image.
-3. **Sandboxes come and go** (``cycles``, after 30 to warm up): a sandbox tab (``?token=<follower>&lesson=…``) opens,
+3. **Sandboxes come and go** (``cycles``, after 150 to warm up): a sandbox tab (``?token=<follower>&lesson=…``) opens,
    gets its report, and closes, one after the other; the lab's threads, render processes and
    RSS before and after (and after a settle time).
 
@@ -46,8 +46,11 @@ SCENE_RATE_TARGET_HZ = 30.0
 RSS_GROWTH_TARGET_MB = 20.0
 #: The slider the presenter moves, and the values it alternates between.
 SLIDER, VALUES = "Kp [", (40.0, 60.0)
-#: Sandboxes opened and closed before the cycles are measured.
-WARM_UP_CYCLES = 30
+#: Sandboxes opened and closed before the cycles are measured. Tabs that come and go this fast
+#: overlap (a session closes after its tab has gone), and the RSS climbs to the allocator's
+#: high-water mark of those overlapping sessions, then stays: measured 487 → 556 → 572 → 572 MB
+#: after 30, 180, 330 and 480 cycles. What grows after the warm-up is what the cycles leak.
+WARM_UP_CYCLES = 150
 #: How often the presenter presses "New step" while the class watches [s].
 STEP_PERIOD_S = 1.5
 #: viser's callback pool: threads that stay once started.
