@@ -143,6 +143,8 @@ def _read_value(spec: ParamSpec, text: str) -> tuple[Any | None, str | None]:
         return None, f"{ignored}: not a finite number (valid: {spec.range_text})."
     if safe != number:
         unit = f" {spec.unit}" if spec.unit else ""
+        if spec.whole and spec.low <= number <= spec.high:
+            return safe, f"{spec.name} = {shown(text)} is a count; {safe:g}{unit} is used."
         return safe, (
             f"{spec.name} = {shown(text)} is outside {spec.range_text}; {safe:g}{unit} is used."
         )

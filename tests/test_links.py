@@ -116,7 +116,9 @@ def test_every_lessons_link_reads_back_as_the_same_parameters(name: str) -> None
     lesson = LESSONS[name]
     changed = {}
     for spec in param_specs(lesson.params_type):
-        if spec.kind == "float":
+        if spec.kind == "float" and spec.whole:  # a count: a whole number
+            changed[spec.name] = float(round(spec.low + (spec.high - spec.low) / 3))
+        elif spec.kind == "float":
             changed[spec.name] = spec.low + (spec.high - spec.low) / 3  # not a short decimal
         elif spec.kind == "bool":
             changed[spec.name] = not spec.default

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -58,6 +59,7 @@ class ParamControls:
         self._on_change = on_change
         self._lock = threading.RLock()  # setting a handle's value may re-enter receive()
         self._timers: dict[str, threading.Timer] = {}
+        self._raw: dict[str, object] = {}  # what arrived last per name (before it was made safe)
         self._closed = False
         self.handles: dict[str, Any] = {}
         for spec in specs:
@@ -110,6 +112,7 @@ class ParamControls:
                 handle.value = self._values[name]
             return None
         with self._lock:
+            self._raw[name] = raw
             self._schedule_correction(name, safe if safe != raw else None)
             changed = safe != self._values[name]
             self._values[name] = safe
@@ -129,6 +132,10 @@ class ParamControls:
         self._timers[name] = timer
         timer.start()
 
+    def _raw_of(self, name: str) -> float:
+        raw = self._raw.get(name)
+        return float(raw) if isinstance(raw, (int, float)) else math.nan
+
     def _correct(self, name: str, clamped: Any) -> None:
         with self._lock:
             if self._closed or self._timers.get(name) is None or self._values[name] != clamped:
@@ -138,7 +145,10 @@ class ParamControls:
         handle = self.handles[name]
         handle.value = clamped
         label = spec.display_label if spec.kind == "float" else spec.label
-        handle.label = f"{label} · kept within {spec.range_text}"
+        within = spec.low <= self._raw_of(name) <= spec.high
+        handle.label = f"{label} · " + (
+            "a whole number" if spec.whole and within else f"kept within {spec.range_text}"
+        )
         restore = threading.Timer(NOTE_S, lambda: setattr(handle, "label", label))
         restore.daemon = True
         with self._lock:
