@@ -127,7 +127,10 @@ class ParamControls:
             previous.cancel()
         if clamped is None:
             return
-        timer = threading.Timer(TYPING_PAUSE_S, self._correct, args=(name, clamped))
+        timer = threading.Timer(TYPING_PAUSE_S, self._correct)
+        # The timer names itself: one that fired just as a newer value replaced it (and waited
+        # for the lock meanwhile) must not write back, even when the newer value clamps alike.
+        timer.args = (name, clamped, timer)
         timer.daemon = True
         self._timers[name] = timer
         timer.start()
@@ -136,10 +139,13 @@ class ParamControls:
         raw = self._raw.get(name)
         return float(raw) if isinstance(raw, (int, float)) else math.nan
 
-    def _correct(self, name: str, clamped: Any) -> None:
+    def _correct(self, name: str, clamped: Any, timer: threading.Timer | None = None) -> None:
         with self._lock:
-            if self._closed or self._timers.get(name) is None or self._values[name] != clamped:
+            scheduled = self._timers.get(name)
+            if self._closed or scheduled is None or self._values[name] != clamped:
                 return
+            if timer is not None and scheduled is not timer:
+                return  # a newer value's timer is due instead
             del self._timers[name]
         spec = self._specs[name]
         handle = self.handles[name]
