@@ -41,6 +41,9 @@ sys.path.insert(0, str(REPO))
 from lab.server.panels.report_view import REPORT_IMAGE_LABEL  # noqa: E402
 from lab.server.protocol_client import ProtocolClient  # noqa: E402
 
+sys.path.insert(0, str(HERE))
+from per_student import cpu_seconds, tree  # noqa: E402
+
 #: Targets.
 SCENE_RATE_TARGET_HZ = 30.0
 RSS_GROWTH_TARGET_MB = 20.0
@@ -55,21 +58,6 @@ WARM_UP_CYCLES = 150
 STEP_PERIOD_S = 1.5
 #: viser's callback pool: threads that stay once started.
 VISER_POOL_THREADS = 32
-
-
-def tree(process: psutil.Process) -> list[psutil.Process]:
-    return [process, *process.children(recursive=True)]
-
-
-def cpu_s(processes: list[psutil.Process]) -> float:
-    total = 0.0
-    for p in processes:
-        try:
-            t = p.cpu_times()
-        except psutil.NoSuchProcess:
-            continue
-        total += t.user + t.system
-    return total
 
 
 def rss_mb(processes: list[psutil.Process]) -> float:
@@ -177,11 +165,11 @@ def bench_classroom(
         # 1. watching. viser sends a pose only when it changed (an arm at rest sends nothing):
         # the presenter keeps the arm moving with "New step", as a teacher demonstrating does.
         run_buttons = presenter.gui_uuid("Run")
-        t0, c0, r0 = time.perf_counter(), cpu_s(tree(lab)), rss_mb(tree(lab))
+        t0, c0, r0 = time.perf_counter(), cpu_seconds(tree(lab)), rss_mb(tree(lab))
         while time.perf_counter() - t0 < seconds:
             presenter.click_button(run_buttons, "New step")
             time.sleep(STEP_PERIOD_S)
-        t1, c1, r1 = time.perf_counter(), cpu_s(tree(lab)), rss_mb(tree(lab))
+        t1, c1, r1 = time.perf_counter(), cpu_seconds(tree(lab)), rss_mb(tree(lab))
         rates = [frames_with_scene(tab, t0, t1) / (t1 - t0) for tab in tabs]
         presenter_rate = frames_with_scene(presenter, t0, t1) / (t1 - t0)
         cores = (c1 - c0) / (t1 - t0)

@@ -10,7 +10,7 @@ import io
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -67,6 +67,11 @@ def follow(lab: LabServer, before: set[int]) -> tuple[int, FollowerView]:
         what="the mirror",
     )
     return client_id, follower
+
+
+def markdown_with(text: str) -> Callable[[dict[str, Any]], bool]:
+    """A predicate: a message that sets a markdown widget to something containing ``text``."""
+    return lambda m: text in str((m.get("updates") or {}).get("_markdown", ""))
 
 
 def labelled(client: ProtocolClient, prefix: str) -> list[dict[str, Any]]:
@@ -165,10 +170,7 @@ def test_the_presenters_reset_resets_what_every_follower_sees(
         start = len(follower_tab.received)
         presenter.click_button(presenter.gui_uuid("Run"), "Reset")
         follower_tab.wait_for(
-            lambda m: (
-                "Following the presenter: t = 0."
-                in str((m.get("updates") or {}).get("_markdown", ""))
-            ),
+            markdown_with("Following the presenter: t = 0."),
             start=start,
         )
         assert follower.following is session
@@ -263,7 +265,7 @@ def test_followers_follow_the_presenters_switch_to_another_lesson(
             what="the follower on the new lesson",
         )
         follower_tab.wait_for(
-            lambda m: LESSONS["lqr"].title in str((m.get("updates") or {}).get("_markdown", "")),
+            markdown_with(LESSONS["lqr"].title),
             start=start,
         )
         presenter.send_gui_value(presenter.gui_uuid("Lesson"), LESSONS["pid_terms"].title)
@@ -303,9 +305,7 @@ def test_a_follower_without_a_presenter_waits_and_then_follows() -> None:
     server = LabServer(LESSONS, "pid_terms", port=0, render_processes=0, present=True)
     try:
         with ProtocolClient(server.follower_url or "") as follower_tab:
-            follower_tab.wait_for(
-                lambda m: WAITING_TEXT[:20] in str((m.get("updates") or {}).get("_markdown", ""))
-            )
+            follower_tab.wait_for(markdown_with(WAITING_TEXT[:20]))
             with ProtocolClient(server.url):
                 _, follower = follow(server, set())
                 assert follower.frames >= 0
@@ -341,9 +341,7 @@ def test_a_followers_experiments_show_the_presenters_result_and_cannot_be_run() 
                 presenter_tab.send_gui_value(presenter_tab.gui_uuid("Run: Double Kp"), True)
                 wait_until(lambda: "double" in session.tab.experiments.results, 30)
                 twice = 2 * session.params.kp
-                follower_tab.wait_for(
-                    lambda m: f"**{twice:g}**" in str((m.get("updates") or {}).get("_markdown", ""))
-                )
+                follower_tab.wait_for(markdown_with(f"**{twice:g}**"))
                 mine = follower.following
                 assert mine is session
     finally:

@@ -307,9 +307,12 @@ class LabServer:
     @property
     def url(self) -> str:
         """Where to open the lab on this machine (a server on every interface: loopback)."""
-        host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
-        url = f"http://{authority(host, self.port)}"
+        url = self._local_address()
         return url if self.token is None else f"{url}/?{self.token.query()}"
+
+    def _local_address(self) -> str:
+        host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
+        return f"http://{authority(host, self.port)}"
 
     def _follower_tokens(self) -> tuple[AccessToken, ...]:
         return () if self.classroom is None else (self.classroom.follower,)
@@ -319,8 +322,7 @@ class LabServer:
         """The link the class opens in a ``--present`` lab (None otherwise)."""
         if self.classroom is None:
             return None
-        host = LOCAL_NAME_OF_WILDCARD.get(self.host, self.host)
-        return f"http://{authority(host, self.port)}/?{self.classroom.follower.query()}"
+        return f"{self._local_address()}/?{self.classroom.follower.query()}"
 
     @property
     def followers(self) -> dict[int, FollowerView]:

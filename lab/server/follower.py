@@ -33,8 +33,9 @@ from lab.server.panels.context import TabContext
 from lab.server.panels.scope import SCOPE_REFRESH_S
 from lab.server.report import ProgressQueues, RenderedReport
 from lab.server.scene import ArmView
-from lab.server.session import FRAME_RATE_HZ, RELEASE_PAUSE_S, LessonSession, ShownFrame
+from lab.server.session import FRAME_RATE_HZ, RELEASE_PAUSE_S, LessonSession
 from lab.server.shared_scene import shared_scene
+from lab.server.shown_frame import ShownFrame
 
 LOGGER = logging.getLogger("lab.server")
 

@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from lab.lesson import Lesson, SceneMarker, ScenePath
+from lab.lesson import Lesson, ScenePath
 from lab.server.frame import TabFrame
 from lab.server.layout import TabContext, build_tab
 from lab.server.pacing import RealTimeMeter, RealTimePacer
@@ -32,6 +32,7 @@ from lab.server.panels.controls import NEW_STEP, PUSH, RESET
 from lab.server.push import live_site_force_n
 from lab.server.report import ProgressQueues, RenderedReport
 from lab.server.scene import ArmView
+from lab.server.shown_frame import ShownFrame
 from lab.server.task_space import TaskSpaceControls
 from lab.sim.divergence import Divergence
 from lab.sim.simulation import Simulation
@@ -61,25 +62,6 @@ class SessionStats:
     #: Simulated time run in this tab, summed over resets and lesson restarts [s].
     simulated_s: float = 0.0
     failed_draws: int = 0
-
-
-@dataclasses.dataclass(frozen=True)
-class ShownFrame:
-    """What one frame of a session drew (for tabs that follow it: :mod:`lab.server.follower`).
-
-    Attributes:
-        time_s: The simulation's clock [s].
-        qpos: MuJoCo's ``qpos`` (a copy).
-        q_ref_rad: The reference the ghost shows [rad] (a copy).
-        paths: The lesson's scene paths drawn.
-        markers: The lesson's scene markers drawn.
-    """
-
-    time_s: float
-    qpos: np.ndarray
-    q_ref_rad: np.ndarray
-    paths: tuple[ScenePath, ...] = ()
-    markers: tuple[SceneMarker, ...] = ()
 
 
 class LessonSession:
@@ -232,14 +214,11 @@ class LessonSession:
         self.view.sync_static(simulation.model)
         self.view.update(simulation.data, q_ref, simulation.qpos_index)
         self.tab.push.draw(simulation, self.view, live_site_force_n(simulation))
-        self.task_space.draw(simulation, self.view)
+        markers = self.task_space.draw(simulation, self.view)
         paths: tuple[ScenePath, ...] = ()
         if self.lesson.scene_paths is not None:
             paths = tuple(self.lesson.scene_paths(simulation))
             self.view.show_paths(paths)
-        markers: tuple[SceneMarker, ...] = ()
-        if self.lesson.scene_markers is not None:
-            markers = tuple(self.lesson.scene_markers(simulation))
         self.shown = ShownFrame(
             simulation.time_s,
             simulation.data.qpos.copy(),

@@ -21,7 +21,7 @@ import numpy as np
 import viser
 
 from lab.errors import LabError
-from lab.lesson import ForceArrow, Lesson
+from lab.lesson import ForceArrow, Lesson, SceneMarker
 from lab.pushes import SitePush
 from lab.sim.disturbances import SiteForce
 from lab.sim.simulation import Simulation
@@ -221,11 +221,13 @@ class TaskSpaceControls:
         """The force the hand applies now [N] (zero when not dragging)."""
         return self._hand_force_n.copy()
 
-    def draw(self, simulation: Simulation, view: Any) -> None:
-        """The lesson's force arrows and their readout, its markers; the hand gizmo follows the
-        tip when let go."""
+    def draw(self, simulation: Simulation, view: Any) -> tuple[SceneMarker, ...]:
+        """The lesson's force arrows and their readout, its markers (returned: what was drawn);
+        the hand gizmo follows the tip when let go."""
+        markers: tuple[SceneMarker, ...] = ()
         if self._lesson.scene_markers is not None:
-            view.show_markers(self._lesson.scene_markers(simulation))
+            markers = tuple(self._lesson.scene_markers(simulation))
+            view.show_markers(markers)
         arrows = self._lesson.force_arrows(simulation) if self._lesson.force_arrows else ()
         drawn: dict[str, ForceArrow] = {}
         for arrow in arrows:
@@ -249,6 +251,7 @@ class TaskSpaceControls:
                     self._hand_placed_m = simulation.data.site_xpos[self._site].copy()
             if idle:
                 self.hand_gizmo.position = tuple(self._hand_placed_m)  # type: ignore[arg-type]
+        return markers
 
     def _show_readout(self, arrows: tuple[ForceArrow, ...]) -> None:
         """One label for every force shown, one line each, above and right of the first arrow's

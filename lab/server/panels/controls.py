@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import viser
@@ -107,16 +107,13 @@ class ControlsPanel:
     def act(self, action: LiveAction[Any]) -> None:
         """A live action: each parameter it changes is set through its own widget (validated
         and applied as if the student had moved it; the widget shows the new value)."""
-        for name, value in action.changes(self._current_params()).items():
-            for controls in self.controls.values():
-                if name in controls.handles:
-                    controls.handles[name].value = value
+        self._set_values(action.changes(self._current_params()))
         if action.notice:
             self.notify(action.notice)
 
     def make_read_only(self) -> None:
-        """Hide the buttons and grey out every parameter widget (a tab that follows another's session:
-        what it sends is refused anyway, see :mod:`lab.server.follower`)."""
+        """Hide the buttons and grey out every parameter widget (a tab that follows another's
+        session: what it sends is refused anyway, see :mod:`lab.server.follower`)."""
         for button in self._buttons:
             button.visible = False  # (viser cannot grey out a button group)
         for controls in self.controls.values():
@@ -125,7 +122,11 @@ class ControlsPanel:
 
     def show_values(self, params: Any) -> None:
         """Put ``params``' values on the widgets (a followed session's newest values)."""
-        for name, value in params_as_dict(params).items():
+        self._set_values(params_as_dict(params))
+
+    def _set_values(self, values: Mapping[str, Any]) -> None:
+        """Set each named parameter's widget (its callback runs, as for the student's move)."""
+        for name, value in values.items():
             for controls in self.controls.values():
                 if name in controls.handles:
                     controls.handles[name].value = value
