@@ -11,6 +11,7 @@ artists that change are drawn again — 7–10 ms instead of ~70 ms.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Hashable, Sequence
 from typing import Any, Protocol
 
@@ -24,11 +25,57 @@ REPORT_SIZE_IN = (8.0, 5.0)
 REPORT_DPI = 100
 
 
-def new_figure(size_in: tuple[float, float] = REPORT_SIZE_IN, dpi: int = REPORT_DPI) -> Figure:
-    """A blank figure attached to its own Agg canvas."""
-    figure = Figure(figsize=size_in, dpi=dpi, layout="constrained")
+def new_figure(
+    size_in: tuple[float, float] = REPORT_SIZE_IN, dpi: float = REPORT_DPI, text_scale: float = 1.0
+) -> Figure:
+    """A blank figure attached to its own Agg canvas.
+
+    Args:
+        size_in: Its size [inches] at ``text_scale`` 1.
+        dpi: Its resolution [dots per inch] at ``text_scale`` 1.
+        text_scale: How many times larger its text (and every line width, both given in points)
+            is against the figure: the image keeps its pixels, the figure is ``size_in /
+            text_scale`` inches at ``dpi × text_scale`` (the projector layout's report,
+            :mod:`lab.server.frame`). A layout reads it through :func:`scaled_layout`.
+    """
+    if not (math.isfinite(text_scale) and 0.5 <= text_scale <= 3.0):
+        raise ValueError(f"text_scale must be within 0.5 … 3, got {text_scale!r}")
+    figure = Figure(
+        figsize=(size_in[0] / text_scale, size_in[1] / text_scale),
+        dpi=dpi * text_scale,
+        layout="constrained",
+    )
     FigureCanvasAgg(figure)
+    figure_state(figure)[_TEXT_SCALE] = text_scale
     return figure
+
+
+def text_scale(figure: Figure) -> float:
+    """The figure's text scale (:func:`new_figure`; 1 for a figure made elsewhere)."""
+    return float(figure_state(figure).get(_TEXT_SCALE, 1.0))
+
+
+def scaled_layout(figure: Figure, **fractions: float) -> dict[str, float]:
+    """A fixed layout's margins and gaps (``left``, ``right``, ``top``, ``bottom``, ``wspace``,
+    ``hspace``, as :meth:`~matplotlib.figure.Figure.subplots_adjust` and
+    :meth:`~matplotlib.figure.Figure.add_gridspec` take them), given as on a figure of text
+    scale 1, for ``figure``: what a margin holds (tick labels, axis labels, titles) is
+    :func:`text_scale` times larger there, so each margin and gap grows by that factor.
+
+    >>> figure = new_figure(text_scale=1.25)
+    >>> scaled_layout(figure, left=0.08, right=0.98)
+    {'left': 0.1, 'right': 0.975}
+    """
+    scale = text_scale(figure)
+    layout: dict[str, float] = {}
+    for name, fraction in fractions.items():
+        if name in ("left", "bottom", "wspace", "hspace"):
+            layout[name] = round(fraction * scale, 6)
+        elif name in ("right", "top"):
+            layout[name] = round(1.0 - (1.0 - fraction) * scale, 6)
+        else:
+            raise TypeError(f"scaled_layout() got an unknown layout value {name!r}")
+    return layout
 
 
 class Blitter(Protocol):
@@ -42,6 +89,7 @@ class Blitter(Protocol):
 
 
 _STATE_ATTRIBUTE = "_robot_lab_state"
+_TEXT_SCALE = "text_scale"
 
 
 def figure_state(figure: Figure) -> dict[str, Any]:
@@ -94,18 +142,18 @@ def figure_to_rgb(figure: Figure) -> np.ndarray:
 def figure_to_png(figure: Figure) -> bytes:
     """Encode as PNG bytes."""
     buffer = io.BytesIO()
-    with _all_artists_drawn(figure):
+    with all_artists_drawn(figure):
         _canvas(figure).print_png(buffer)
     return buffer.getvalue()
 
 
 def save_figure(figure: Figure, path: str) -> None:
     """Write the figure to a file; the format follows the extension (``.png``, ``.svg``, ``.pdf``)."""
-    with _all_artists_drawn(figure):
+    with all_artists_drawn(figure):
         figure.savefig(path)
 
 
-class _all_artists_drawn:
+class all_artists_drawn:
     """A full draw (save, export) skips animated artists: un-mark them for its duration."""
 
     def __init__(self, figure: Figure) -> None:

@@ -1,0 +1,98 @@
+"""Every lesson's report keeps its texts apart and inside the image, at the normal text size and
+at the projector layout's larger one; a larger text scale keeps the image's pixels."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+import pytest
+
+from lab.lesson import LessonRun, run_lesson
+from lab.plots.render import figure_to_rgb, new_figure, scaled_layout, text_scale
+from lab.plots.text_layout import text_collisions
+from lab.server.frame import PROJECTOR_TEXT_SCALE
+from lessons import LESSONS
+
+SCALES = (1.0, PROJECTOR_TEXT_SCALE)
+
+
+@functools.cache
+def _default_run(name: str) -> LessonRun[Any, Any]:
+    lesson = LESSONS[name]
+    return run_lesson(lesson, lesson.params_type())
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize("name", list(LESSONS))
+def test_a_report_has_no_texts_over_each_other_or_past_its_edge(name: str, scale: float) -> None:
+    figure = new_figure(text_scale=scale)
+    LESSONS[name].draw_report(figure, _default_run(name))
+    collisions = text_collisions(figure)
+    assert not collisions, "\n".join(str(c) for c in collisions)
+
+
+def test_a_report_drawn_again_at_another_scale_on_its_figure_has_no_collisions_either() -> None:
+    # the server draws each run on a reused figure: a figure built at one scale stays right
+    run = _default_run("pid_terms")
+    for scale in (PROJECTOR_TEXT_SCALE, 1.0):
+        figure = new_figure(text_scale=scale)
+        for _ in range(2):
+            LESSONS["pid_terms"].draw_report(figure, run)
+        assert not text_collisions(figure)
+
+
+def test_a_larger_text_scale_keeps_the_image_size_and_draws_the_text_larger() -> None:
+    images, heights = [], []
+    for scale in SCALES:
+        figure = new_figure(text_scale=scale)
+        text = figure.text(0.5, 0.5, "Kp [N·m/rad]", fontsize=10)
+        images.append(figure_to_rgb(figure))
+        heights.append(text.get_window_extent(figure.canvas.get_renderer()).height)
+        assert text_scale(figure) == scale
+    assert images[0].shape == images[1].shape == (500, 800, 3)
+    assert heights[1] / heights[0] == pytest.approx(PROJECTOR_TEXT_SCALE, rel=0.1)
+
+
+def test_a_scaled_layout_widens_each_margin_and_gap_by_the_text_scale() -> None:
+    figure = new_figure(text_scale=1.25)
+    layout = scaled_layout(figure, left=0.08, right=0.98, bottom=0.1, top=0.9, hspace=0.2)
+    assert layout == pytest.approx(
+        {"left": 0.1, "right": 0.975, "bottom": 0.125, "top": 0.875, "hspace": 0.25}
+    )
+    assert scaled_layout(new_figure(), left=0.08) == {"left": 0.08}
+    with pytest.raises(TypeError, match="'middle'"):
+        scaled_layout(figure, middle=0.5)
+    with pytest.raises(ValueError, match="text_scale"):
+        new_figure(text_scale=float("nan"))
+
+
+def test_the_collision_finder_names_texts_over_each_other_and_past_the_edge() -> None:
+    figure = new_figure()
+    figure.set_layout_engine(None)
+    axes = figure.add_axes((0.1, 0.1, 0.8, 0.8))
+    axes.set_xlim(0, 1)
+    axes.set_title("a title long enough to reach the other one", loc="left")
+    axes.text(0.5, 1.01, "the other one", transform=axes.transAxes)
+    figure.text(0.98, 0.5, "cut at the edge")
+    axes.set_xticks([0.0, 5.0])  # a tick outside the view is not drawn: not a collision
+    found = [str(c) for c in text_collisions(figure)]
+    assert any("'a title long enough" in c and "'the other one'" in c for c in found), found
+    assert any("'cut at the edge' passes the figure's edge" in c for c in found), found
+    assert len(found) == 2, found
+
+
+def test_hidden_axes_and_legends_do_not_count() -> None:
+    figure = new_figure()
+    figure.set_layout_engine(None)
+    axes = figure.add_axes((0.1, 0.1, 0.8, 0.8))
+    axes.plot(np.arange(3), label="curve")
+    axes.legend(loc="center").set_visible(False)
+    axes.text(0.5, 0.5, "curve", transform=axes.transAxes, ha="center", va="center")
+    hidden = figure.add_axes((0.1, 0.1, 0.8, 0.8))
+    hidden.set_title("under the legend")
+    hidden.set_visible(False)
+    table = figure.add_axes((0.1, 0.1, 0.8, 0.8))
+    table.axis("off")
+    assert text_collisions(figure) == []
