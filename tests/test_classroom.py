@@ -460,3 +460,27 @@ def test_a_follower_sees_the_payload_the_presenter_picks_up_and_the_presenters_c
                 assert camera and tuple(camera[-1]["position"]) == pytest.approx(position)
     finally:
         server.stop()
+
+
+def test_a_projector_tab_gets_its_report_drawn_with_the_projectors_larger_text(
+    lab: LabServer,
+) -> None:
+    from helpers import differing_px
+
+    from lab.server.frame import PROJECTOR_TEXT_SCALE
+    from lab.server.report import render_report
+
+    url = f"{lab.follower_url}&lesson=pid_terms&projector=1"
+    before = set(lab.sessions)
+    with ProtocolClient(url):
+        wait_until(lambda: set(lab.sessions) - before, what="the projector sandbox")
+        (sandbox,) = [lab.sessions[c] for c in set(lab.sessions) - before]
+        wait_until(lambda: sandbox.tab.report.last is not None, timeout_s=30.0, what="its report")
+        report = sandbox.tab.report.last
+        assert report is not None
+        lesson, params = sandbox.lesson, report.run.params
+        _, large = render_report(lesson, params, PROJECTOR_TEXT_SCALE)
+        _, normal = render_report(lesson, params, 1.0)
+        assert report.image.shape == large.shape == normal.shape
+        assert differing_px(report.image, large) < 100
+        assert differing_px(report.image, normal) > 2000, "its text is larger than a normal tab's"

@@ -50,7 +50,7 @@ REPORT_PANEL_MAX_WIDTH_PX = 840
 SCOPE_PADDING_PX = (12, 24, 0, 0)
 #: The projector layout (:mod:`lab.server.classroom`): one column on the left, the controls
 #: above the report [px], so that the 3D view keeps more than half of a 1280 px screen; and the
-#: page's text scale.
+#: text scale of the page and of the report image (:func:`lab.plots.render.new_figure`).
 PROJECTOR_COLUMN_PX = 560
 PROJECTOR_TEXT_SCALE = 1.25
 #: How long the report panel waits for the canvas size before it shows at its narrowest [s]
@@ -112,6 +112,8 @@ class TabFrame:
         report_image: The report image (Report tab).
         scope_chart: The live scope's uPlot chart (Report tab), re-dressed by each lesson.
         switch_lock: Held while the tab's lesson is switched or closed.
+        report_text_scale: How much larger the report's text is drawn than normal
+            (:data:`PROJECTOR_TEXT_SCALE` in the projector layout, else 1).
     """
 
     def __init__(
@@ -124,6 +126,7 @@ class TabFrame:
     ) -> None:
         self.client = client
         self.switch_lock = threading.Lock()
+        self.report_text_scale = PROJECTOR_TEXT_SCALE if projector else 1.0
         self._names = {title: name for name, title in lesson_titles.items()}
         gui = client.gui
         full_canvas = (client.camera.image_width, client.camera.image_height)

@@ -60,19 +60,23 @@ def _model(model_file: str) -> mujoco.MjModel:
 
 
 @functools.cache
-def _figure(lesson_name: str) -> Figure:
-    """One reused report figure per lesson and process (reused artists draw ~2× faster)."""
-    return new_figure()
+def _figure(lesson_name: str, text_scale: float = 1.0) -> Figure:
+    """One reused report figure per lesson, text scale and process (reused artists draw ~2×
+    faster)."""
+    return new_figure(text_scale=text_scale)
 
 
-def render_report(lesson: Lesson[Any, Any], params: Any) -> tuple[LessonRun[Any, Any], np.ndarray]:
-    """Run the lesson headless on ``params`` and draw its report: (run, RGB image).
+def render_report(
+    lesson: Lesson[Any, Any], params: Any, text_scale: float = 1.0
+) -> tuple[LessonRun[Any, Any], np.ndarray]:
+    """Run the lesson headless on ``params`` and draw its report: (run, RGB image), its text
+    ``text_scale`` times larger (:func:`lab.plots.render.new_figure`; the projector layout's).
 
     The lesson itself is passed (it pickles by reference to its module's functions), so any
     lesson a server was given renders here, registered or not.
     """
     run = run_lesson(lesson, params, model=_model(lesson.model_file_for(params)))
-    figure = _figure(lesson.name)
+    figure = _figure(lesson.name, text_scale)
     lesson.draw_report(figure, run)
     return run, figure_to_rgb(figure)
 
@@ -409,7 +413,8 @@ class RenderedReport:
 
 
 class ReportWorker:
-    """Renders one session's report for the newest submitted parameters."""
+    """Renders one session's report for the newest submitted parameters, its text
+    ``text_scale`` times larger (the projector layout's, :mod:`lab.server.frame`)."""
 
     def __init__(
         self,
@@ -417,8 +422,10 @@ class ReportWorker:
         executor: Executor,
         on_report: Callable[[RenderedReport], None],
         on_error: Callable[[str], None],
+        text_scale: float = 1.0,
     ) -> None:
         self._lesson = lesson
+        self._text_scale = text_scale
         self._executor = executor
         self._on_report = on_report
         self._on_error = on_error
@@ -462,7 +469,9 @@ class ReportWorker:
         for attempt in range(1, REPORT_ATTEMPTS + 1):
             try:
                 result: tuple[LessonRun[Any, Any], np.ndarray]
-                result = self._executor.submit(render_report, self._lesson, params).result()
+                result = self._executor.submit(
+                    render_report, self._lesson, params, self._text_scale
+                ).result()
                 return result
             except RenderProcessLost as error:
                 if attempt < REPORT_ATTEMPTS and not self._mailbox.closed:

@@ -126,7 +126,9 @@ class LessonSession:
         self.tab = build_tab(context, frame, self._set_param, self.command)
         self.view = ArmView(client, model, *lesson.camera_for(self._params))
         self.task_space = TaskSpaceControls(client, lesson, self.simulation)
-        self.tab.report.start(lesson, executor, client, self.stats, self._stop, on_report)
+        self.tab.report.start(
+            lesson, executor, client, self.stats, self._stop, on_report, frame.report_text_scale
+        )
         self.tab.report.submit(self._params)
         self._thread = threading.Thread(
             target=self._run_loop, name=f"sim-{client.client_id}", daemon=True

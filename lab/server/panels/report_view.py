@@ -96,10 +96,12 @@ class ReportView:
         stats: Any,
         stop: threading.Event,
         then: Callable[[RenderedReport], None] | None = None,
+        text_scale: float = 1.0,
     ) -> None:
         """Start the tab's :class:`ReportWorker`; each report lands here (counted in ``stats``:
         ``reports``, ``last_report_latency_s``, ``report_latencies_s``, then handed to
-        ``then``) until ``stop`` is set."""
+        ``then``) until ``stop`` is set. ``text_scale``: the report's text size against the
+        normal one (the projector layout's)."""
 
         def on_report(report: RenderedReport) -> None:
             if stop.is_set():
@@ -118,7 +120,7 @@ class ReportView:
                 "Could not run the lesson", message, color="red", auto_close_seconds=8
             )
 
-        self.worker = ReportWorker(lesson, executor, on_report, on_error)
+        self.worker = ReportWorker(lesson, executor, on_report, on_error, text_scale)
 
     def submit(self, params: Any) -> None:
         """Ask for the report of ``params`` (the newest request wins)."""
