@@ -33,6 +33,42 @@ def test_a_report_has_no_texts_over_each_other_or_past_its_edge(name: str, scale
     assert not collisions, "\n".join(str(c) for c in collisions)
 
 
+EXPERIMENTS = [(name, e.name) for name, lesson in LESSONS.items() for e in lesson.experiments]
+
+
+@functools.cache
+def _experiment_result(name: str, experiment: str) -> Any:
+    lesson = LESSONS[name]
+    (found,) = [e for e in lesson.experiments if e.name == experiment]
+    return found.run(lesson.params_type(), lambda fraction: None)
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize(("name", "experiment"), EXPERIMENTS)
+def test_an_experiments_figure_has_no_texts_over_each_other_or_past_its_edge(
+    name: str, experiment: str, scale: float
+) -> None:
+    (found,) = [e for e in LESSONS[name].experiments if e.name == experiment]
+    figure = new_figure(text_scale=scale)
+    found.draw(figure, _experiment_result(name, experiment))
+    collisions = text_collisions(figure)
+    assert not collisions, "\n".join(str(c) for c in collisions)
+
+
+@pytest.mark.parametrize("scale", SCALES)
+def test_a_sweeps_figure_has_no_texts_over_each_other_or_past_its_edge(scale: float) -> None:
+    from lab.plots.sweep import draw_sweep
+
+    figure = new_figure(text_scale=scale)
+    series = [
+        ("settling time [s]", np.linspace(1.0, 3.0, 9)),
+        ("overshoot [%]", np.linspace(5.0, 30.0, 9)),
+        ("steady-state error [mrad]", np.linspace(0.0, 3.0, 9)),
+    ]
+    draw_sweep(figure, "Integral gain Ki [N·m/(rad·s)]", np.linspace(0, 40, 9).tolist(), series, 20)
+    assert not text_collisions(figure)
+
+
 def test_a_report_drawn_again_at_another_scale_on_its_figure_has_no_collisions_either() -> None:
     # the server draws each run on a reused figure: a figure built at one scale stays right
     run = _default_run("pid_terms")

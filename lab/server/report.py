@@ -94,8 +94,10 @@ def render_sweep(
     parameter: str,
     values: Sequence[float],
     progress_queue: Any,
+    text_scale: float = 1.0,
 ) -> tuple[np.ndarray, int]:
-    """Run :func:`lab.lesson.sweep` and draw it: (RGB image, how many runs diverged).
+    """Run :func:`lab.lesson.sweep` and draw it: (RGB image, how many runs diverged), its text
+    ``text_scale`` times larger.
 
     Progress fractions are put on ``progress_queue`` (a manager queue: it crosses processes).
     """
@@ -108,16 +110,17 @@ def render_sweep(
         model=_model(lesson.model_file_for(params)),
     )
     series = [(label, result.metric(key)) for key, label in lesson.sweep_metrics]
-    figure = new_figure()
+    figure = new_figure(text_scale=text_scale)
     label = spec_named(lesson.params_type, parameter).display_label
     draw_sweep(figure, label, result.values, series, float(getattr(params, parameter)))
     return figure_to_rgb(figure), sum(run.diverged for run in result.runs)
 
 
 def run_experiment(
-    lesson: Lesson[Any, Any], name: str, params: Any, progress_queue: Any
+    lesson: Lesson[Any, Any], name: str, params: Any, progress_queue: Any, text_scale: float = 1.0
 ) -> tuple[dict[str, Any], str, np.ndarray]:
-    """Run one of the lesson's experiments and draw it: (summary, markdown, RGB image).
+    """Run one of the lesson's experiments and draw it: (summary, markdown, RGB image), its
+    text ``text_scale`` times larger.
 
     Progress fractions are put on ``progress_queue`` (a manager queue: it crosses processes).
     """
@@ -125,7 +128,7 @@ def run_experiment(
     if experiment is None:
         raise LabError(f"lesson {lesson.name!r} has no experiment {name!r}")
     result = experiment.run(params, progress_queue.put)
-    figure = new_figure()
+    figure = new_figure(text_scale=text_scale)
     experiment.draw(figure, result)
     return result.summary, result.markdown, figure_to_rgb(figure)
 

@@ -122,6 +122,7 @@ class LessonSession:
             executor,
             progress_queues or ProgressQueues(cross_process=False),
             self._stop,
+            frame.report_text_scale,
         )
         self.tab = build_tab(context, frame, self._set_param, self.command)
         self.view = ArmView(client, model, *lesson.camera_for(self._params))

@@ -27,6 +27,8 @@ class TabContext:
         executor: The render process.
         progress_queues: Where long jobs' progress comes back from.
         stop: Set when the tab closes.
+        text_scale: How much larger than normal the tab's images draw their text (the
+            projector layout's, :data:`lab.server.frame.PROJECTOR_TEXT_SCALE`).
     """
 
     client: viser.ClientHandle
@@ -36,3 +38,4 @@ class TabContext:
     executor: Executor
     progress_queues: ProgressQueues
     stop: threading.Event
+    text_scale: float = 1.0

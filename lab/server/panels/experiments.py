@@ -47,6 +47,7 @@ class ExperimentsPanel:
         self._executor = context.executor
         self._progress_queues = context.progress_queues
         self._stop = context.stop
+        self._text_scale = context.text_scale
         #: name → the summary of its last run (JSON-ready).
         self.results: dict[str, dict[str, Any]] = {}
         self.widgets: dict[str, ExperimentWidgets] = {}
@@ -82,7 +83,7 @@ class ExperimentsPanel:
         progress = self._progress_queues.new_queue()
         try:
             future = self._executor.submit(
-                run_experiment, self._lesson, name, self._params(), progress
+                run_experiment, self._lesson, name, self._params(), progress, self._text_scale
             )
             summary, markdown, image = wait_with_progress(
                 future, progress, widgets.progress, self._stop

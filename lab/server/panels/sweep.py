@@ -36,6 +36,7 @@ class SweepPanel:
         self._params = context.params
         self._executor = context.executor
         self._progress_queues = context.progress_queues
+        self._text_scale = context.text_scale
         self._stop = context.stop
         self._flight = SingleFlight()
         self._ranges = {entry.parameter: entry for entry in lesson.sweep_ranges()}
@@ -111,7 +112,13 @@ class SweepPanel:
         progress = self._progress_queues.new_queue()
         try:
             future = self._executor.submit(
-                render_sweep, self._lesson, self._params(), spec.name, values, progress
+                render_sweep,
+                self._lesson,
+                self._params(),
+                spec.name,
+                values,
+                progress,
+                self._text_scale,
             )
             image, diverged = wait_with_progress(future, progress, self.progress, self._stop)
         except LabError as error:
