@@ -12,8 +12,10 @@ import itertools
 from dataclasses import dataclass
 
 from matplotlib.axes import Axes
+from matplotlib.axis import Tick
 from matplotlib.backend_bases import RendererBase
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
 from matplotlib.text import Text
 from matplotlib.transforms import Bbox
 
@@ -73,9 +75,11 @@ def _drawn_texts(figure: Figure) -> list[Text]:
     for subfigure in figure.subfigs:
         for axes in subfigure.axes:
             hidden |= _hidden_axis_texts(axes)
+    legends = list(figure.legends)
+    legends += [legend for axes in figure.axes if (legend := axes.get_legend()) is not None]
     texts = []
     for text in figure.findobj(Text):
-        if id(text) in hidden or not text.get_text().strip() or not _shown(text):
+        if id(text) in hidden or not text.get_text().strip() or not _shown(text, legends):
             continue
         texts.append(text)
     return [text for text in texts if _has_area(text, figure)]
@@ -90,30 +94,24 @@ def _hidden_axis_texts(axes: Axes) -> set[int]:
         if not (axes.get_visible() and axes.axison and axis.get_visible()):
             hidden |= {id(axis.label), id(axis.get_offset_text())}
             continue
-        for tick in axis._update_ticks():  # the ticks inside the view, as a draw places them
+        # the ticks inside the view, placed as a draw places them (matplotlib's own method)
+        drawn: list[Tick] = getattr(axis, "_update_ticks")()  # noqa: B009
+        for tick in drawn:
             hidden -= {id(label) for label in (tick.label1, tick.label2) if label.get_visible()}
     return hidden
 
 
-def _shown(text: Text) -> bool:
+def _shown(text: Text, legends: list[Legend]) -> bool:
     if not text.get_visible():
         return False
     axes = text.axes
     if axes is not None and not axes.get_visible():
         return False
-    # a legend's or an offset box's texts are children of an artist that may be hidden
-    return all(artist.get_visible() for artist in _ancestors(text))
-
-
-def _ancestors(text: Text) -> list[object]:
-    figure = text.get_figure()
-    if figure is None:
-        return []
-    chain = []
-    for legend in figure.legends + [a.get_legend() for a in figure.axes if a.get_legend()]:
-        if text in legend.get_texts() or text is legend.get_title():
-            chain.append(legend)
-    return chain
+    # a legend's texts are children of a legend that may be hidden
+    return not any(
+        not legend.get_visible() and (text in legend.get_texts() or text is legend.get_title())
+        for legend in legends
+    )
 
 
 def _has_area(text: Text, figure: Figure) -> bool:
