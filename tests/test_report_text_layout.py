@@ -61,9 +61,9 @@ def test_a_sweeps_figure_has_no_texts_over_each_other_or_past_its_edge(scale: fl
 
     figure = new_figure(text_scale=scale)
     series = [
-        ("settling time [s]", np.linspace(1.0, 3.0, 9)),
-        ("overshoot [%]", np.linspace(5.0, 30.0, 9)),
-        ("steady-state error [mrad]", np.linspace(0.0, 3.0, 9)),
+        ("settling time [s]", np.linspace(1.0, 3.0, 9).tolist()),
+        ("overshoot [%]", np.linspace(5.0, 30.0, 9).tolist()),
+        ("steady-state error [mrad]", np.linspace(0.0, 3.0, 9).tolist()),
     ]
     draw_sweep(figure, "Integral gain Ki [N·m/(rad·s)]", np.linspace(0, 40, 9).tolist(), series, 20)
     assert not text_collisions(figure)
@@ -85,7 +85,7 @@ def test_a_larger_text_scale_keeps_the_image_size_and_draws_the_text_larger() ->
         figure = new_figure(text_scale=scale)
         text = figure.text(0.5, 0.5, "Kp [N·m/rad]", fontsize=10)
         images.append(figure_to_rgb(figure))
-        heights.append(text.get_window_extent(figure.canvas.get_renderer()).height)
+        heights.append(text.get_window_extent().height)
         assert text_scale(figure) == scale
     assert images[0].shape == images[1].shape == (500, 800, 3)
     assert heights[1] / heights[0] == pytest.approx(PROJECTOR_TEXT_SCALE, rel=0.1)
