@@ -96,3 +96,46 @@ def test_hidden_axes_and_legends_do_not_count() -> None:
     table = figure.add_axes((0.1, 0.1, 0.8, 0.8))
     table.axis("off")
     assert text_collisions(figure) == []
+
+
+# -- pid_terms, ziegler_nichols, frequency_response, mpc: other parameters -----------------------
+
+#: Parameters whose values lengthen a report's texts or change its structure: long gains with
+#: a fifth torque term, a diverging run; a relay, a rule with long gains; a loop whose model
+#: step diverges (an axis offset over the axes); the 2-link arm, and the longest figure title.
+OTHER_PARAMETERS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("pid_terms", {"gravity_compensation": True, "kp": 112.5, "ki": 137.0, "kd": 2.35}),
+    ("pid_terms", {"kp": 200.0, "ki": 400.0, "kd": 0.0, "target_rad": -2.5}),
+    ("ziegler_nichols", {"live_relay": True, "relay_amplitude_nm": 0.37}),
+    ("ziegler_nichols", {"rule": "tyreus_luyben", "operating_angle_rad": 1.57, "step_rad": 0.1}),
+    ("frequency_response", {"kp": 300.0, "ki": 500.0, "kd": 0.0, "actuator_lag_s": 0.05}),
+    ("mpc", {"plant": "arm2"}),
+    (
+        "mpc",
+        {
+            "plant": "arm2",
+            "controller": "lqr_clipped",
+            "horizon_steps": 100,
+            "mpc_rate_hz": 50.0,
+            "target_rad": -1.45,
+            "angle_max_rad": 0.35,
+            "torque_limit_nm": 17.5,
+            "disturbance_nm": -4.5,
+        },
+    ),
+)
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize(
+    ("name", "changes"), OTHER_PARAMETERS, ids=[name for name, _ in OTHER_PARAMETERS]
+)
+def test_a_report_keeps_its_texts_apart_for_other_parameters_too(
+    name: str, changes: dict[str, Any], scale: float
+) -> None:
+    lesson = LESSONS[name]
+    run = run_lesson(lesson, lesson.params_type(**changes))
+    figure = new_figure(text_scale=scale)
+    lesson.draw_report(figure, run)
+    collisions = text_collisions(figure)
+    assert not collisions, "\n".join(str(c) for c in collisions)

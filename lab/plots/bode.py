@@ -28,7 +28,7 @@ from matplotlib.ticker import NullLocator
 
 from lab.analysis.chirp import FrequencyResponseEstimate
 from lab.analysis.frequency_response import LoopMargins
-from lab.plots.render import figure_state
+from lab.plots.render import figure_state, scaled_layout
 
 __all__ = [
     "BodeChart",
@@ -321,7 +321,8 @@ def draw_bode_figure(
 
 def bode_layout(figure: Figure, right: str) -> dict[str, Axes]:
     """Axes ``"magnitude"`` over ``"phase"`` on the left and ``right`` (e.g. ``"step"``) beside
-    them, at fixed margins (a constrained layout re-measures every tick label: ~150 ms).
+    them, at fixed margins (a constrained layout re-measures every tick label: ~150 ms), as
+    wide as the figure's text scale needs (:func:`~lab.plots.render.scaled_layout`).
 
     A figure given again gets the same axes back, emptied of their data, legends and texts
     (kept on the figure: new log axes cost ~100 ms of ticks on every redraw).
@@ -333,10 +334,10 @@ def bode_layout(figure: Figure, right: str) -> dict[str, Axes]:
         return axes
     figure.clear()
     figure.set_layout_engine("none")
-    grid = figure.add_gridspec(
-        2, 2, width_ratios=[1.35, 1], left=0.1, right=0.98, bottom=0.1, top=0.94,
-        wspace=0.28, hspace=0.12,
-    )  # fmt: skip
+    layout = scaled_layout(
+        figure, left=0.1, right=0.98, bottom=0.1, top=0.94, wspace=0.28, hspace=0.12
+    )
+    grid = figure.add_gridspec(2, 2, width_ratios=[1.35, 1], **layout)
     magnitude = figure.add_subplot(grid[0, 0])
     phase = figure.add_subplot(grid[1, 0], sharex=magnitude)
     magnitude.tick_params(labelbottom=False)

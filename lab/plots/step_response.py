@@ -21,7 +21,13 @@ from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 
 from lab.analysis.step_metrics import StepMetrics
-from lab.plots.render import BlittedFigure, figure_state, register_blitter
+from lab.plots.render import (
+    BlittedFigure,
+    figure_state,
+    register_blitter,
+    scaled_layout,
+    text_scale,
+)
 from lab.sim.trace import Trace
 
 #: Colours of the controller terms (P, I, D, gravity feedforward).
@@ -70,7 +76,9 @@ def _build(figure: Figure, term_names: Sequence[str]) -> _Artists:
     figure.clear()
     figure.set_layout_engine(None)  # a fixed layout: constrained layout re-measures every text
     angle_axes, torque_axes = figure.subplots(2, 1, sharex=True, height_ratios=(3, 2))
-    figure.subplots_adjust(left=0.085, right=0.985, top=0.92, bottom=0.09, hspace=0.14)
+    figure.subplots_adjust(
+        **scaled_layout(figure, left=0.085, right=0.985, top=0.92, bottom=0.09, hspace=0.14)
+    )
     empty: tuple[list[float], list[float]] = ([], [])
     q_ref = angle_axes.plot(
         *empty, color="0.45", linestyle="--", linewidth=1.2, label="reference q_ref"
@@ -89,11 +97,13 @@ def _build(figure: Figure, term_names: Sequence[str]) -> _Artists:
     settle = angle_axes.axvline(0.0, color=ANGLE_COLOR, alpha=0.5, linewidth=0.8)
     angle_axes.set_ylabel("angle [deg]")
     # Legends sit outside the data area, so the curves never cross them and they can stay in
-    # the blitted background.
+    # the blitted background. The angle legend shares its row with the title: at a larger text
+    # scale both no longer fit side by side, so it stacks its two entries (the top margin,
+    # scaled, holds two rows).
     angle_axes.legend(
         loc="lower right",
         bbox_to_anchor=(1.0, 1.0),
-        ncol=2,
+        ncol=2 if text_scale(figure) <= 1.0 else 1,
         fontsize=8,
         frameon=False,
         borderaxespad=0.1,

@@ -31,7 +31,13 @@ from lab.plots.bode import (
     bode_layout,
     heading,
 )
-from lab.plots.render import BlittedFigure, figure_state, register_blitter
+from lab.plots.render import (
+    BlittedFigure,
+    figure_state,
+    register_blitter,
+    scaled_layout,
+    text_scale,
+)
 from lab.plots.step_response import settled_note, settling_text
 from lessons.frequency_response.model import (
     CHART_RANGE_HZ,
@@ -123,16 +129,20 @@ def draw_bode_pair(
 
 # -- the report ----------------------------------------------------------------------------------
 
-#: The step's axes end this high in the figure [figure fraction]; the metrics table is below.
+#: The step's axes end this high in the figure [figure fraction] at text scale 1; the metrics
+#: table is below. The space under them holds text: it grows with the text scale (_under_step).
 STEP_BOTTOM = 0.39
-#: The step's legend is a row under its axes, this high [figure fraction].
+#: The step's legend is a row under its axes, this high [figure fraction] at text scale 1.
 LEGEND_TOP = 0.29
 #: The metrics table under the step: a row per label, its value after VALUE_COLUMN characters;
-#: its top left corner [figure fraction, x of the step's axes]; its monospace font [pt].
+#: its top [figure fraction] at text scale 1; its monospace font [pt].
 METRIC_LABELS = ("overshoot", "settling", "bandwidth", "crossover", "closed loop", "challenge")
 VALUE_COLUMN = 12
 TABLE_TOP = 0.24
 TABLE_FONT_PT = 7.5
+#: The table's widest row [characters]: a label's column and the longest value
+#: ("sim 100.0 %  model 100.0 %"), which has to stay inside the image.
+TABLE_WIDTH_CHARS = VALUE_COLUMN + 26
 
 
 @dataclass(frozen=True)
@@ -208,24 +218,53 @@ class _Report:
         return all(axes in self.figure.axes for axes in self.axes.values())
 
 
+@dataclass(frozen=True)
+class _UnderStep:
+    """Where the step's axes end and what is under them goes [figure fractions]."""
+
+    step_bottom: float
+    legend_top: float
+    table_top: float
+    #: The legend's and the table's left edge: the step axes' left edge, or further left as
+    #: far as the table's widest row needs to end within the axes' right edge (at a larger
+    #: text scale the table is wider than the axes; under the axes' tick labels is room).
+    left: float
+
+
+def _under_step(figure: Figure, axes_left: float, axes_right: float) -> _UnderStep:
+    scale = text_scale(figure)
+    step_bottom = scaled_layout(figure, bottom=STEP_BOTTOM)["bottom"]
+    table_width = TABLE_WIDTH_CHARS * _char_width_pt(figure) / 72 * figure.dpi / figure.bbox.width
+    return _UnderStep(
+        step_bottom,
+        step_bottom - (STEP_BOTTOM - LEGEND_TOP) * scale,
+        step_bottom - (STEP_BOTTOM - TABLE_TOP) * scale,
+        min(axes_left, axes_right - table_width),
+    )
+
+
 def _build(figure: Figure) -> _Report:
     axes = bode_layout(figure, "step")
     bode = BodePair.build(axes["magnitude"], axes["phase"])
     bode_heading = heading(axes["magnitude"], "")
     step = axes["step"]
     frame = step.get_position()
-    step.set_position((frame.x0, STEP_BOTTOM, frame.width, frame.y1 - STEP_BOTTOM))
+    under = _under_step(figure, frame.x0, frame.x1)
+    step.set_position((frame.x0, under.step_bottom, frame.width, frame.y1 - under.step_bottom))
     reference = step.plot([], [], "k--", lw=0.9, label="reference")[0]
     sim = step.plot([], [], color="#ff7f0e", lw=1.4, label="sim q − q0")[0]
     model = step.plot([], [], color="#1f77b4", ls=":", lw=1.4, label="model")[0]
     step.set_xlabel("time [s]")
     step.set_ylabel("angle from q0 [deg]")
     step_heading = heading(step, "")
+    # A diverging model's step needs an offset ("1e11") over the axes: at their top right, the
+    # heading is at the top left.
+    step.yaxis.set_offset_position("right")
     # Under the axes, where no curve crosses it: it stays in the blitted background.
-    step.legend(loc="upper left", bbox_to_anchor=(frame.x0, LEGEND_TOP), ncol=3, fontsize=7,
+    step.legend(loc="upper left", bbox_to_anchor=(under.left, under.legend_top), ncol=3, fontsize=7,
                 bbox_transform=figure.transFigure, frameon=False, borderaxespad=0.0,
                 handlelength=1.8, columnspacing=1.2)  # fmt: skip
-    table = MetricsTable.build(step, METRIC_LABELS, frame.x0, TABLE_TOP)
+    table = MetricsTable.build(step, METRIC_LABELS, under.left, under.table_top)
     report = _Report(figure, axes, bode, bode_heading, reference, sim, model, step_heading,
                      table, BlittedFigure(figure, []))  # fmt: skip
     report.blitted.changing = report.changing()

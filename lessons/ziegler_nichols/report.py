@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from matplotlib.artist import Artist
@@ -23,14 +24,24 @@ from matplotlib.transforms import offset_copy
 
 from lab.controllers.pid import PidGains
 from lab.lesson import LessonRun
-from lab.plots.render import BlittedFigure, figure_state, register_blitter
+from lab.plots.render import (
+    BlittedFigure,
+    figure_state,
+    register_blitter,
+    scaled_layout,
+    text_scale,
+)
 from lessons.ziegler_nichols.model import RULES, Metrics, Params
 
-#: The plots' right edge and the table's left edge [figure fraction].
+#: The plots' right edge and the table's left edge [figure fraction] at text scale 1; the table's
+#: column holds text, so it widens with the text scale (:func:`_columns`).
 PLOTS_RIGHT = 0.62
 TABLE_LEFT = 0.65
+#: The plots' top edge [figure fraction] at text scale 1: the legend's top, beside the title.
+PLOTS_TOP = 0.92
 #: The table: a heading, a row per rule, the live step's ratios and the challenges; each row a
-#: label and a value VALUE_COLUMN characters to its right.
+#: label and a value VALUE_COLUMN characters to its right. Its top [figure fraction] at text
+#: scale 1, under the legend.
 TABLE_FONT_PT = 7.0
 TABLE_TOP = 0.80
 VALUE_COLUMN = 15
@@ -70,18 +81,22 @@ def _build(figure: Figure) -> _Report:
     figure.clear()
     figure.set_layout_engine(None)  # a fixed layout: constrained layout re-measures every text
     angle, torque = figure.subplots(2, 1, sharex=True)
-    figure.subplots_adjust(left=0.095, right=PLOTS_RIGHT, top=0.92, bottom=0.1, hspace=0.1)
+    plots_right, table_left = _columns(figure)
+    layout = scaled_layout(figure, left=0.095, top=PLOTS_TOP, bottom=0.1, hspace=0.1)
+    figure.subplots_adjust(right=plots_right, **layout)
     q_ref = angle.plot([], [], "k--", lw=1, label="reference")[0]
     q = angle.plot([], [], label="q")[0]
     angle.set_ylabel("angle [rad]")
-    # Beside the plots, where no curve crosses it: it stays in the blitted background.
-    angle.legend(loc="upper left", bbox_to_anchor=(TABLE_LEFT, 0.92), fontsize=8,
+    # Beside the plots, where no curve crosses it: it stays in the blitted background. Its top
+    # is the plots' top, so a title that runs on over the table's column (text scale > 1,
+    # draw_report) stays clear of it.
+    angle.legend(loc="upper left", bbox_to_anchor=(table_left, layout["top"]), fontsize=8,
                  bbox_transform=figure.transFigure, frameon=False, borderaxespad=0.0,
                  ncol=2)  # fmt: skip
     tau = torque.plot([], [], color="tab:red")[0]
     torque.set_ylabel("torque [N·m]")
     torque.set_xlabel("time [s]")
-    values = _table(angle, TABLE_LABELS)
+    values = _table(angle, TABLE_LABELS, table_left, scaled_layout(figure, top=TABLE_TOP)["top"])
     report = _Report(figure, angle, torque, q_ref, q, tau, values, BlittedFigure(figure, []))
     report.blitted.changing = report.changing()
     report.blitted.set_animated(True)
@@ -89,10 +104,18 @@ def _build(figure: Figure) -> _Report:
     return report
 
 
-def _table(axes: Axes, labels: tuple[str, ...]) -> tuple[Text, ...]:
-    """Monospace rows from (TABLE_LEFT, TABLE_TOP) down, drawn by ``axes``: each label and each
-    value its own one-line text on its row's baseline (so a value drawn again sits exactly
-    where a full draw puts it, beside its label); returns the (empty) values."""
+def _columns(figure: Figure) -> tuple[float, float]:
+    """The plots' right edge and the table's left edge [figure fraction]: the table's column
+    (and the gap before it) as wide against the text as at text scale 1."""
+    scale = text_scale(figure)
+    table_left = 1.0 - (1.0 - TABLE_LEFT) * scale
+    return table_left - (TABLE_LEFT - PLOTS_RIGHT) * scale, table_left
+
+
+def _table(axes: Axes, labels: tuple[str, ...], left: float, top: float) -> tuple[Text, ...]:
+    """Monospace rows from (``left``, ``top``) [figure fraction] down, drawn by ``axes``: each
+    label and each value its own one-line text on its row's baseline (so a value drawn again
+    sits exactly where a full draw puts it, beside its label); returns the (empty) values."""
     figure = axes.get_figure(root=True)
     assert isinstance(figure, Figure)
     probe = Text(text="0" * 10, figure=figure, fontsize=TABLE_FONT_PT, family="monospace")
@@ -102,7 +125,7 @@ def _table(axes: Axes, labels: tuple[str, ...]) -> tuple[Text, ...]:
     def cell(row: int, column: int, text: str) -> Text:
         place = offset_copy(figure.transFigure, figure, x=column * char_pt,
                             y=-(row + 1) * 1.3 * TABLE_FONT_PT, units="points")  # fmt: skip
-        return axes.text(TABLE_LEFT, TABLE_TOP, text, transform=place, va="baseline",
+        return axes.text(left, top, text, transform=place, va="baseline",
                          ha="left", fontsize=TABLE_FONT_PT, family="monospace")  # fmt: skip
 
     for row, label in enumerate(labels):
@@ -124,8 +147,11 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     report.q.set_data(t, q)
     report.tau.set_data(t, tau)
     mode = f"relay ±{p.relay_amplitude_nm:g} N·m" if p.live_relay else p.rule
+    # At a larger text scale the title is wider than the narrower plots: it starts at their
+    # left edge and runs on over the table's column, empty at its height (the legend is below).
+    title_loc: Literal["center", "left"] = "center" if text_scale(figure) <= 1.0 else "left"
     report.angle.set_title(
-        f"{mode}: Ku = {m.ku_model:.3g} N·m/rad, Tu = {m.tu_model:.3g} s (model)"
+        f"{mode}: Ku = {m.ku_model:.3g} N·m/rad, Tu = {m.tu_model:.3g} s (model)", loc=title_loc
     )
     for rule, gains in m.gains.items():
         report.values[1 + RULES.index(rule)].set_text(gain_text(gains))
@@ -148,7 +174,7 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     report.angle.set_ylim(*limits[1])
     report.torque.set_ylim(*limits[2])
     static = [text.get_text() for k, text in enumerate(report.values) if k not in CHANGING_VALUES]
-    report.blitted.view = (limits, report.angle.get_title(), tuple(static))
+    report.blitted.view = (limits, report.angle.get_title(title_loc), tuple(static))
 
 
 def gain_text(gains: PidGains) -> str:
