@@ -13,15 +13,18 @@ extent is rounded out (:func:`nice_ceil`), so most slider changes keep it.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Hashable, Mapping, Sequence
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backend_bases import RendererBase
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
 
@@ -243,6 +246,15 @@ def _extent(poles: np.ndarray) -> float:
 _LABEL_BOX = {"boxstyle": "square,pad=0.1", "facecolor": "white", "edgecolor": "none", "alpha": 0.8}
 #: Grid labels go over the grid lines (1) and a locus (2), under the pole markers (3).
 _LABEL_ZORDER = 2.5
+#: The ζ labels sit this far out along their rays [fraction of the view's half-height]; one
+#: that would run into its neighbour goes in to the second radius.
+_ZETA_LABEL_RADIUS, _STAGGERED_LABEL_RADIUS = 0.9, 0.72
+#: The ωn labels' distance from the real axis [fraction of the view's half-height].
+_WN_LABEL_OFFSET = 0.03
+#: Two grid labels closer than this [em of their font] are crowded (about a space's width).
+_LABEL_GAP_EM = 0.3
+#: The "unstable" label's inset from the axes' right edge [fraction of the axes width].
+_EDGE_INSET = 0.015
 
 
 def _draw_grid(
@@ -254,55 +266,63 @@ def _draw_grid(
         axes.axhline(0.0, color="0.5", linewidth=0.8, zorder=1),
         axes.axvline(0.0, color="0.5", linewidth=0.8, zorder=1),
         axes.axvspan(0.0, right, color="#d62728", alpha=0.06, linewidth=0, zorder=0),
+        # Against the axes' right edge, not centred in the strip: a narrow strip (or larger
+        # text) would push a centred label out over the grid note beside the axes.
         axes.text(
-            0.5 * right,
-            -0.92 * radius,
+            1.0 - _EDGE_INSET,
+            0.04,
             "unstable",
+            transform=axes.transAxes,
             color="#d62728",
-            ha="center",
+            ha="right",
             fontsize=8,
             zorder=_LABEL_ZORDER,
         ),
     ]
-    for zeta in zetas:
+    zeta_labels: list[_Movable] = []
+    for zeta in sorted(zetas):
         end = radius * np.array([-zeta, np.sqrt(1.0 - zeta**2)])
         for sign in (1.0, -1.0):
             drawn += axes.plot(
                 [0.0, end[0]], [0.0, sign * end[1]], color=GRID_COLOR, lw=0.8, zorder=1
             )
         # The number alone, centred on its ray: "ζ = …" labels overlap where rays bunch up.
-        drawn.append(
-            axes.text(
-                0.9 * end[0],
-                0.9 * end[1],
-                f"{zeta:g}",
-                color="0.4",
-                fontsize=7,
-                ha="center",
-                va="center",
-                bbox=_LABEL_BOX,
-                zorder=_LABEL_ZORDER,
-            )
+        label = axes.text(
+            _ZETA_LABEL_RADIUS * end[0],
+            _ZETA_LABEL_RADIUS * end[1],
+            f"{zeta:g}",
+            color="0.4",
+            fontsize=7,
+            ha="center",
+            va="center",
+            bbox=_LABEL_BOX,
+            zorder=_LABEL_ZORDER,
         )
+        drawn.append(label)
+        # Crowded: further in along the ray, so the two neighbours sit at different heights.
+        inner = _STAGGERED_LABEL_RADIUS * end
+        zeta_labels.append((label, (float(inner[0]), float(inner[1])), "center"))
     angle = np.linspace(np.pi / 2, 3 * np.pi / 2, 91)
-    for wn in wns:
+    wn_labels: list[_Movable] = []
+    for wn in sorted(wns):
         drawn += axes.plot(
             wn * np.cos(angle), wn * np.sin(angle), color=GRID_COLOR, lw=0.8, zorder=1
         )
         # The number alone, just under the real axis where the circle crosses it.
-        drawn.append(
-            axes.text(
-                -wn,
-                -0.03 * radius,
-                f"{wn:g}",
-                color="0.4",
-                fontsize=7,
-                ha="center",
-                va="top",
-                bbox=_LABEL_BOX,
-                zorder=_LABEL_ZORDER,
-            )
+        label = axes.text(
+            -wn,
+            -_WN_LABEL_OFFSET * radius,
+            f"{wn:g}",
+            color="0.4",
+            fontsize=7,
+            ha="center",
+            va="top",
+            bbox=_LABEL_BOX,
+            zorder=_LABEL_ZORDER,
         )
+        drawn.append(label)
+        # Crowded: just above the axis instead.
+        wn_labels.append((label, (-wn, _WN_LABEL_OFFSET * radius), "bottom"))
     drawn.append(
         axes.text(
             1.02,
@@ -316,4 +336,50 @@ def _draw_grid(
     )
     axes.set_xlim(-radius, right)
     axes.set_ylim(-radius, radius)
+    _stagger_crowded(axes, zeta_labels)
+    _stagger_crowded(axes, wn_labels)
     return drawn
+
+
+#: A grid label, where it goes [rad/s] if it runs into its neighbour, and its alignment there.
+_Movable = tuple[Text, tuple[float, float], Literal["bottom", "center"]]
+
+
+def _stagger_crowded(axes: Axes, labels: Sequence[_Movable]) -> None:
+    """Move each label that runs into the one before it (and that one stayed) to its second
+    place: neighbouring rays at small ζ steps, or circles at small ωn steps, bunch their labels
+    up on a small map or with large text. Nothing moves where the labels fit.
+
+    ``labels``: in order along their row (increasing ζ, increasing ωn).
+    """
+    figure = axes.get_figure(root=True)
+    renderer = _renderer_of(figure)
+    if figure is None or renderer is None or len(labels) < 2:
+        return
+    axes.apply_aspect()  # the equal aspect's box: the labels' positions in pixels
+    previous_moved = False
+    for (previous, _, _), (label, second_place, va) in itertools.pairwise(labels):
+        moved = not previous_moved and _overlap(previous, label, renderer, figure.dpi)
+        if moved:
+            label.set_position(second_place)
+            label.set_verticalalignment(va)
+        previous_moved = moved
+
+
+def _overlap(first: Text, second: Text, renderer: RendererBase, dpi: float) -> bool:
+    """Closer than :data:`_LABEL_GAP_EM`: "100" and "50" side by side read as "10050"."""
+    a, b = first.get_window_extent(renderer), second.get_window_extent(renderer)
+    margin = _LABEL_GAP_EM * float(second.get_fontsize()) * dpi / 72.0
+    return (
+        a.x0 - margin < b.x1
+        and b.x0 - margin < a.x1
+        and a.y0 - margin < b.y1
+        and b.y0 - margin < a.y1
+    )
+
+
+def _renderer_of(figure: Figure | None) -> RendererBase | None:
+    if figure is None:
+        return None
+    get_renderer = getattr(figure.canvas, "get_renderer", None)
+    return get_renderer() if callable(get_renderer) else None

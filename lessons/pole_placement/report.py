@@ -24,7 +24,13 @@ from matplotlib.text import Text
 from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
 from lab.plots.pole_map import PoleMap, rounded_out, rounded_view
-from lab.plots.render import BlittedFigure, figure_state, register_blitter
+from lab.plots.render import (
+    BlittedFigure,
+    figure_state,
+    register_blitter,
+    scaled_layout,
+    text_scale,
+)
 from lab.plots.step_response import settled_note, settling_text
 from lab.sim.trace import Trace
 from lessons.pole_placement.model import (
@@ -41,6 +47,8 @@ from lessons.pole_placement.model import (
 SIM_COLOR, PREDICTION_COLOR, ESTIMATE_COLOR = "#ff7f0e", "#1f77b4", "#2ca02c"
 #: The angle [rad] and velocity [rad/s] views are at least this tall (a run that barely moves).
 MIN_SPAN = 0.01
+#: The gap between a legend's columns at text scale 1 [em] (matplotlib's default).
+_COLUMN_SPACING_EM = 2.0
 
 
 @dataclass
@@ -111,16 +119,26 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
 def _build(figure: Figure) -> _Report:
     figure.clear()
     figure.set_layout_engine(None)  # a fixed layout: constrained layout re-measures every text
-    left, right = figure.subfigures(1, 2, squeeze=False, width_ratios=(1.35, 1.0))[0]
-    grid = left.add_gridspec(2, 1, left=0.17, right=0.98, top=0.93, bottom=0.095, hspace=0.19)
+    scale = text_scale(figure)
+    ratios = _column_ratios(scale)
+    left, right = figure.subfigures(1, 2, squeeze=False, width_ratios=ratios)[0]
+    # Each column's margins, in its own fractions, hold text that grows by the scale while the
+    # column grows (or shrinks) by its share of the width.
+    left_scale, right_scale = (
+        scale * r / w for r, w in zip(_SCALE_1_COLUMNS, _shares(ratios), strict=True)
+    )
+    vertical = scaled_layout(figure, top=0.93, bottom=0.095, hspace=0.19)
+    horizontal = {"left": 0.17 * left_scale, "right": 1.0 - 0.02 * left_scale}
+    grid = left.add_gridspec(2, 1, **horizontal, **vertical)
     angle_axes = left.add_subplot(grid[0])
     torque_axes = left.add_subplot(grid[1], sharex=angle_axes)
     angle_axes.tick_params(labelbottom=False)
-    poles_axes = right.add_axes((0.15, 0.555, 0.47, 0.385))
-    velocity_axes = right.add_axes((0.2, 0.095, 0.77, 0.295))
-    angle, notes = _build_angle(angle_axes)
-    torque, limits = _build_torque(torque_axes)
-    velocity = _build_velocity(velocity_axes)
+    poles_rect, velocity_rect = _right_column(right_scale, scale)
+    poles_axes = right.add_axes(poles_rect)
+    velocity_axes = right.add_axes(velocity_rect)
+    angle, notes = _build_angle(angle_axes, scale)
+    torque, limits = _build_torque(torque_axes, scale)
+    velocity = _build_velocity(velocity_axes, scale)
     pole_map = PoleMap(poles_axes)
     poles_axes.set_xlabel("Re s [rad/s]")
     poles_axes.set_ylabel("Im s [rad/s]")
@@ -146,12 +164,64 @@ def _build(figure: Figure) -> _Report:
     return report
 
 
-def _above_legend(axes: Axes, ncol: int) -> None:
-    """A legend above the axes: outside the data area, it stays in the background."""
-    axes.legend(fontsize=7, ncol=ncol, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
+Rect = tuple[float, float, float, float]
 
 
-def _build_angle(axes: Axes) -> tuple[dict[str, Line2D], Text]:
+#: The two columns' width ratios (step and torque | pole map and velocity) at text scale 1.
+_SCALE_1_RATIOS = (1.35, 1.0)
+#: The right column's ratio grows by this per unit of text scale above 1: beside the pole map,
+#: whose equal aspect ties its width to its height, sits a column of text (its legend).
+_RIGHT_WIDENING = 0.6
+
+
+def _column_ratios(scale: float) -> tuple[float, float]:
+    return _SCALE_1_RATIOS[0], _SCALE_1_RATIOS[1] + _RIGHT_WIDENING * max(0.0, scale - 1.0)
+
+
+def _shares(ratios: tuple[float, float]) -> tuple[float, float]:
+    """Each column's share of the figure's width."""
+    return ratios[0] / sum(ratios), ratios[1] / sum(ratios)
+
+
+_SCALE_1_COLUMNS = _shares(_SCALE_1_RATIOS)
+
+
+def _right_column(width_scale: float, height_scale: float) -> tuple[Rect, Rect]:
+    """The pole map's and the velocity's rectangles (left, bottom, width, height) in the right
+    sub-figure's fractions, its text spaces ``width_scale`` times as wide and ``height_scale``
+    times as tall (in its fractions) as at text scale 1.
+
+    At scale 1 the pole map has 0.15 of the width for its tick labels on the left, 0.38 for its
+    legend on the right and 0.06 of the height for its title; 0.165 between the two axes holds
+    its x tick labels, axis label and the velocity's legend; the velocity has 0.2 on the left
+    and 0.095 at the bottom. The two axes share what is left of the height as at scale 1.
+    """
+    top, gap, bottom = (0.06 * height_scale, 0.165 * height_scale, 0.095 * height_scale)
+    heights = (0.385, 0.295)
+    shrink = (1.0 - top - gap - bottom) / sum(heights)
+    poles_height, velocity_height = (h * shrink for h in heights)
+    poles_left, legend_width = 0.15 * width_scale, 0.38 * width_scale
+    velocity_left, velocity_right = 0.2 * width_scale, 0.03 * width_scale
+    poles = (poles_left, 1.0 - top - poles_height, 1.0 - poles_left - legend_width, poles_height)
+    velocity = (velocity_left, bottom, 1.0 - velocity_left - velocity_right, velocity_height)
+    return poles, velocity
+
+
+def _above_legend(axes: Axes, ncol: int, scale: float) -> None:
+    """A legend above the axes: outside the data area, it stays in the background. Its column
+    gaps stay as wide as at text scale 1 (``scale``), so the four columns above the step still
+    end clear of the pole map's title."""
+    axes.legend(
+        fontsize=7,
+        ncol=ncol,
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.0),
+        frameon=False,
+        columnspacing=_COLUMN_SPACING_EM / scale,
+    )
+
+
+def _build_angle(axes: Axes, scale: float) -> tuple[dict[str, Line2D], Text]:
     empty: tuple[list[float], list[float]] = ([], [])
     lines = {
         "reference": axes.plot(*empty, color="0.45", ls="--", lw=1.0, label="reference")[0],
@@ -161,7 +231,7 @@ def _build_angle(axes: Axes) -> tuple[dict[str, Line2D], Text]:
     }
     axes.set_ylabel("angle [rad]")
     axes.grid(True, alpha=0.3)
-    _above_legend(axes, ncol=4)
+    _above_legend(axes, ncol=4, scale=scale)
     notes = axes.text(
         0.99,
         0.04,
@@ -176,7 +246,7 @@ def _build_angle(axes: Axes) -> tuple[dict[str, Line2D], Text]:
     return lines, notes
 
 
-def _build_torque(axes: Axes) -> tuple[dict[str, Line2D], tuple[Line2D, Line2D]]:
+def _build_torque(axes: Axes, scale: float) -> tuple[dict[str, Line2D], tuple[Line2D, Line2D]]:
     empty: tuple[list[float], list[float]] = ([], [])
     lines = {
         "sim": axes.plot(*empty, color="black", lw=1.0, label="sim τ")[0],
@@ -189,11 +259,11 @@ def _build_torque(axes: Axes) -> tuple[dict[str, Line2D], tuple[Line2D, Line2D]]
     axes.set_ylabel("torque [N·m]")
     axes.set_xlabel("time [s]")
     axes.grid(True, alpha=0.3)
-    _above_legend(axes, ncol=2)
+    _above_legend(axes, ncol=2, scale=scale)
     return lines, limits
 
 
-def _build_velocity(axes: Axes) -> dict[str, Line2D]:
+def _build_velocity(axes: Axes, scale: float) -> dict[str, Line2D]:
     empty: tuple[list[float], list[float]] = ([], [])
     lines = {
         "sim": axes.plot(*empty, color=SIM_COLOR, lw=1.4, label="true q̇")[0],
@@ -202,7 +272,7 @@ def _build_velocity(axes: Axes) -> dict[str, Line2D]:
     axes.set_xlabel("time [s]")
     axes.set_ylabel("velocity [rad/s]")
     axes.grid(True, alpha=0.3)
-    _above_legend(axes, ncol=2)
+    _above_legend(axes, ncol=2, scale=scale)
     return lines
 
 
