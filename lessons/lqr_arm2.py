@@ -56,6 +56,7 @@ from lessons.lqr.shared import (
     time_view,
     toggle_reference,
 )
+from lessons.lqr.titles import wrapped
 
 # -- the 2-link arm: holding an operating point against a push -------------------------------------
 
@@ -421,9 +422,8 @@ def _show_push(report: _Report, trace: Trace, push: PushResponse) -> Hashable:
     if math.isfinite(push.recovery_time_s):
         report.recovered.set_xdata([PUSH_TIME_S + push.recovery_time_s] * 2)
     peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
-    report.push_title.set_text(
-        f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s"
-    )
+    title = f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s"
+    report.push_title.set_text(wrapped(title, report.panels.other_fits()))
     axes = report.panels.other_axes
     times = time_view(trace.t_s[shown]) if measured else time_view(trace.t_s)
     deviations = rounded_view(np.append(deviation.ravel(), [-band, band]), pad_fraction=0.05)
@@ -459,11 +459,12 @@ def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> No
         f"shoulder step: settling {settling_text(metrics.step, '.3f')}, overshoot "
         f"{value_text(metrics.step.overshoot_pct, '.1f', '%')}{settled_note(metrics.step)}"
     )
-    report.angle_title.set_text(step_title(step, run))
     torques = show_torque(panels, trace, params.torque_limit_nm)
     poles = show_poles(panels, design)
+    # After the poles: the title may run on up to the pole map's tick labels, as they are now.
+    report.angle_title.set_text(step_title(step, run, panels.step_fits()))
     push = _show_push(report, trace, metrics.push)
-    panels.gain_title.set_text(gain_title(metrics.design.K, params))
+    panels.gain_title.set_text(gain_title(metrics.design.K, params, panels.title_lines))
     report.blitted.view = (times, angles, torques, poles, push)
 
 

@@ -608,14 +608,15 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
         f"{value_text(metrics.step.steady_state_error, '+.4f', 'rad')}"
         f"{settled_note(metrics.step)}"
     )
-    report.angle_title.set_text(step_title(step, run))
     torques = show_torque(panels, trace, params.torque_limit_nm)
     poles = show_poles(panels, design)
+    # After the poles: the title may run on up to the pole map's tick labels, as they are now.
+    report.angle_title.set_text(step_title(step, run, panels.step_fits()))
     locus = curve.closed_loop_poles.ravel()
     assert panels.locus is not None
     panels.locus.set_data(locus.real, locus.imag)
     trade_off = _show_trade_off(report, curve, metrics)
-    panels.gain_title.set_text(gain_title(metrics.design.K, params))
+    panels.gain_title.set_text(gain_title(metrics.design.K, params, panels.title_lines))
     report.blitted.view = (times, angles, torques, poles, trade_off)
 
 

@@ -9,11 +9,13 @@ from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, cast
 
+import matplotlib as mpl
 import mujoco
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.text import Text
@@ -24,7 +26,7 @@ from lab.controllers.state_feedback import StateFeedback
 from lab.lesson import LessonRun
 from lab.linearization import LinearModel, linearize
 from lab.plots.pole_map import PoleMap, rounded_out
-from lab.plots.render import BlittedFigure, register_blitter
+from lab.plots.render import BlittedFigure, register_blitter, scaled_layout
 from lab.sim.assets import load_model
 from lab.sim.disturbances import Push
 from lab.sim.divergence import DivergenceLimits
@@ -32,6 +34,7 @@ from lab.sim.reference import StepReference, is_step_to
 from lab.sim.simulation import Simulation, SimulationConfig
 from lab.sim.trace import Trace
 from lab.state_feedback_design import LqrDesign, lqr, reference_gain
+from lessons.lqr.titles import TITLE_FONT_PT, Fits, fits_in, text_width_px, wrapped
 
 FloatArray = NDArray[np.float64]
 
@@ -206,21 +209,24 @@ POLE_MAP_ZETAS = (0.5, 0.7)
 MIN_ANGLE_SPAN_DEG = 1.0
 
 
-def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
-    """Angle and torque on the left; a pole-map sub-figure and a fourth axes on the right."""
+#: How much of the figure's height [fraction, at text scale 1] one more line of the figure's
+#: title takes: 8 pt at 1.2 line spacing on the 5 in figure, and a little air.
+TITLE_LINE_FRACTION = 0.03
+#: The top row's (the pole map sub-figure's) share of the figure's height.
+_TOP_ROW_SHARE = 0.5
+
+
+def report_layout(figure: Figure, title_lines: int = 1) -> tuple[Axes, Axes, Figure, Axes]:
+    """Angle and torque on the left; a pole-map sub-figure and a fourth axes on the right;
+    above them room for the figure's title on ``title_lines`` lines and the panels' titles on
+    up to two."""
     figure.clear()
     figure.set_layout_engine(None)
-    grid = figure.add_gridspec(
-        2,
-        2,
-        width_ratios=(1.3, 1.0),
-        left=0.08,
-        right=0.98,
-        top=0.9,
-        bottom=0.09,
-        hspace=0.3,
-        wspace=0.25,
+    top = 0.9 - TITLE_LINE_FRACTION * (title_lines - 1)
+    layout = scaled_layout(
+        figure, left=0.08, right=0.98, top=top, bottom=0.09, hspace=0.3, wspace=0.25
     )
+    grid = figure.add_gridspec(2, 2, width_ratios=(1.3, 1.0), **layout)
     angle_axes = figure.add_subplot(grid[0, 0])
     torque_axes = figure.add_subplot(grid[1, 0], sharex=angle_axes)
     angle_axes.tick_params(labelbottom=False)
@@ -234,7 +240,7 @@ def report_layout(figure: Figure) -> tuple[Axes, Axes, Figure, Axes]:
 
 
 def panel_title(axes: Axes, text: str) -> Text:
-    return axes.set_title(text, fontsize=8, loc="left")
+    return axes.set_title(text, fontsize=TITLE_FONT_PT, loc="left")
 
 
 @dataclass
@@ -249,6 +255,7 @@ class ReportPanels:
         limits: The dotted ±torque limit.
         torque_legend: The motors' legend (inside the data area), if more than one motor.
         locus: The closed-loop poles as Q/R is scaled, if the lesson shows them.
+        title_lines: The lines the figure's title takes (:func:`gain_title`).
     """
 
     angle_axes: Axes
@@ -260,10 +267,46 @@ class ReportPanels:
     limits: tuple[Line2D, Line2D]
     torque_legend: Legend | None
     locus: Line2D | None
+    title_lines: int
 
     def is_on(self, figure: Figure) -> bool:
         """Still drawn on ``figure`` (not cleared since)."""
         return self.angle_axes in figure.axes and self.pole_map.axes in figure.axes
+
+    def step_fits(self) -> Fits:
+        """A line of the angle panel's title fits: it may run on over the gap to the pole map,
+        up to the map's frame or its y tick labels beside the title (the view's, as now)."""
+        figure = self.figure()
+        poles = self.pole_map.axes
+        poles.apply_aspect()  # its box as drawn: the equal aspect shrinks it
+        box, angle_box = poles.get_window_extent(), self.angle_axes.get_window_extent()
+        tick_font = mpl.rcParams["ytick.labelsize"]
+        half_line_px = 0.6 * FontProperties(size=tick_font).get_size_in_points() * figure.dpi / 72
+        low, high = poles.get_ylim()
+        ticks = [tick for tick in poles.yaxis.get_majorticklocs() if low <= tick <= high]
+        labels = poles.yaxis.get_major_formatter().format_ticks(ticks)
+        # The title sits above the angle axes: only tick labels that reach up there are beside it.
+        beside = [
+            label
+            for tick, label in zip(ticks, labels, strict=True)
+            if poles.transData.transform((0.0, tick))[1] + half_line_px > angle_box.y1
+        ]
+        tick_px = max((text_width_px(figure, label, tick_font) for label in beside), default=0.0)
+        # A tick label ends a tick length and its pad left of the frame; then about a space.
+        offset_pt = (_TICK_OFFSET_PT if beside else 0.0) + _TITLE_GAP_EM * TITLE_FONT_PT
+        right_px = box.x0 - tick_px - offset_pt * figure.dpi / 72.0
+        return fits_in(figure, right_px - angle_box.x0)
+
+    def other_fits(self) -> Fits:
+        """A line of the fourth panel's title fits: it may run on to the figure's edge."""
+        figure = self.figure()
+        room_px = (1.0 - _EDGE_GAP) * figure.bbox.width - self.other_axes.get_window_extent().x0
+        return fits_in(figure, room_px)
+
+    def figure(self) -> Figure:
+        figure = self.angle_axes.get_figure(root=True)
+        assert isinstance(figure, Figure)
+        return figure
 
     def changing(self) -> list[Artist]:
         """The shared artists a new run changes (a lesson adds its own)."""
@@ -276,9 +319,13 @@ class ReportPanels:
 def build_panels(figure: Figure, torque_names: Sequence[str], locus: bool = False) -> ReportPanels:
     """Clear ``figure`` and lay out both reports' panels; ``locus``: a line for the closed-loop
     poles as Q/R is scaled."""
-    angle_axes, torque_axes, poles_figure, other_axes = report_layout(figure)
+    lines = gain_title_lines(figure, len(torque_names))
+    angle_axes, torque_axes, poles_figure, other_axes = report_layout(figure, lines)
     poles_axes = poles_figure.add_subplot()
-    poles_figure.subplots_adjust(left=0.1, right=0.62, top=0.86, bottom=0.1)
+    # The sub-figure fills its grid cell's share of the figure, the grid's margins aside: its
+    # own top margin holds the figure's title too, and all its margins grow with the text scale.
+    top = 0.86 - TITLE_LINE_FRACTION * (lines - 1) / _TOP_ROW_SHARE
+    poles_figure.subplots_adjust(**scaled_layout(figure, left=0.1, right=0.62, top=top, bottom=0.1))
     # Two ωn circles (at round values inside the rounded-out extent, so they change with it
     # only): in a quarter of the figure more labels would run into each other.
     pole_map = PoleMap(poles_axes, ("open loop", "closed loop"), zetas=POLE_MAP_ZETAS, circles=3)
@@ -311,7 +358,8 @@ def build_panels(figure: Figure, torque_names: Sequence[str], locus: bool = Fals
         torque_legend = torque_axes.legend(
             loc="center right", fontsize=7, frameon=False, ncol=len(torque_names)
         )
-    title = figure.suptitle("", fontsize=8, x=0.01, y=0.995, ha="left")
+    title = figure.suptitle("", fontsize=TITLE_FONT_PT, x=0.01, y=0.995, ha="left")
+
     return ReportPanels(
         angle_axes,
         torque_axes,
@@ -322,6 +370,7 @@ def build_panels(figure: Figure, torque_names: Sequence[str], locus: bool = Fals
         limits,
         torque_legend,
         locus_line,
+        lines,
     )
 
 
@@ -362,15 +411,10 @@ def show_torque(panels: ReportPanels, trace: Trace, limit_nm: float) -> Hashable
     return view, title
 
 
-#: A step title longer than this [characters] would run into the pole map: it takes two lines.
-TITLE_LINE_CHARACTERS = 72
-
-
-def step_title(step: str, run: LessonRun[Any, Any]) -> str:
-    """The angle panel's title: what the step did, then the challenges passed (on a second
-    line if one would run into the pole map)."""
-    line = f"{step} · {challenges_line(run)}"
-    return line if len(line) <= TITLE_LINE_CHARACTERS else f"{step}\n{challenges_line(run)}"
+def step_title(step: str, run: LessonRun[Any, Any], fits: Fits) -> str:
+    """The angle panel's title: what the step did, then the challenges passed, on lines that
+    ``fits`` (:meth:`ReportPanels.step_fits`: longer would run into the pole map)."""
+    return wrapped(step, fits, then=challenges_line(run))
 
 
 def challenges_line(run: LessonRun[Any, Any]) -> str:
@@ -379,13 +423,45 @@ def challenges_line(run: LessonRun[Any, Any]) -> str:
     return f"challenges {passed}/{len(run.challenges)}{diverged}"
 
 
-def gain_title(K: Sequence[Sequence[float]], params: Any) -> str:
-    rows = "; ".join(", ".join(f"{k:.3g}" for k in row) for row in K)
-    return (
-        f"K = [{rows}]  from  Q_angle = 10^{params.log10_q_angle:g} /rad², "
-        f"Q_velocity = 10^{params.log10_q_velocity:g} s²/rad², "
-        f"R_torque = 10^{params.log10_r_torque:g} /(N·m)²"
+def gain_title(K: Sequence[Sequence[float]], params: Any, lines: int = 1) -> str:
+    """The figure's title: the gain and the weights it is from, on one line or (``lines`` 2)
+    the weights on a second."""
+    gain, weights = _gain_title_parts(
+        K, params.log10_q_angle, params.log10_q_velocity, params.log10_r_torque
     )
+    return f"{gain}  from  {weights}" if lines == 1 else f"{gain}\nfrom  {weights}"
+
+
+#: The longest gain and weight exponent a title shows (``.3g`` of a gain; a slider's step 0.1).
+_WIDEST_GAIN, _WIDEST_EXPONENT = -1.23e4, -0.7
+#: The figure's title keeps this far from the right edge [fraction of the figure's width]; it
+#: starts 0.01 from the left. A panel's title keeps as far from the edge.
+_EDGE_GAP = 0.01
+#: A y tick label ends this far left of its axes [pt]: matplotlib's tick length and pad.
+_TICK_OFFSET_PT = 3.5 + 3.5
+#: A title keeps this far from a tick label [em of the title's font]: about a space.
+_TITLE_GAP_EM = 0.3
+
+
+def gain_title_lines(figure: Figure, joints: int) -> int:
+    """1 if the widest gain title of ``joints`` joints (their K is joints × 2·joints) fits on
+    one line across ``figure``, else 2 (a figure keeps its title's line count: its layout
+    leaves room for them)."""
+    widest = [[_WIDEST_GAIN] * 2 * joints] * joints
+    gain, weights = _gain_title_parts(widest, *[_WIDEST_EXPONENT] * 3)
+    room_px = (1.0 - 0.01 - _EDGE_GAP) * figure.bbox.width
+    return 1 if fits_in(figure, room_px)(f"{gain}  from  {weights}") else 2
+
+
+def _gain_title_parts(
+    K: Sequence[Sequence[float]], log10_q_angle: float, log10_q_velocity: float, log10_r: float
+) -> tuple[str, str]:
+    rows = "; ".join(", ".join(f"{k:.3g}" for k in row) for row in K)
+    weights = (
+        f"Q_angle = 10^{log10_q_angle:g} /rad², Q_velocity = 10^{log10_q_velocity:g} s²/rad², "
+        f"R_torque = 10^{log10_r:g} /(N·m)²"
+    )
+    return f"K = [{rows}]", weights
 
 
 def blitted(figure: Figure, changing: Sequence[Artist]) -> BlittedFigure:
