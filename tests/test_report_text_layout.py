@@ -96,3 +96,72 @@ def test_hidden_axes_and_legends_do_not_count() -> None:
     table = figure.add_axes((0.1, 0.1, 0.8, 0.8))
     table.axis("off")
     assert text_collisions(figure) == []
+
+
+# -- pole placement, LQR, LQR on the 2-link arm: other parameters, and one figure reused ----------
+# Their titles carry the run's numbers (a 2 × 4 gain, "settling not reached", a push that is not
+# recovered from) and their pole maps' labels the view's extent: longer values than the defaults'.
+
+_POLE_AND_LQR_CASES: dict[str, dict[str, dict[str, Any]]] = {
+    "pole_placement": {
+        "fast_and_light": {"wn_rad_s": 30.0, "zeta": 0.1, "observer_speed": 5.0},
+        "slow_real_poles": {"wn_rad_s": 1.0, "real_poles": True, "real_pole_ratio": 10.0},
+        "big_step": {"q0_rad": 2.8, "step_rad": -1.0, "start_offset_rad": 0.2, "zeta": 1.5},
+    },
+    "lqr": {
+        "stiff": {"log10_q_angle": 5.0, "log10_q_velocity": -3.0, "log10_r_torque": -4.0},
+        "soft_upright": {
+            "q0_rad": -3.0,
+            "log10_q_angle": -1.0,
+            "log10_q_velocity": 3.0,
+            "log10_r_torque": 2.0,
+            "step_rad": -1.0,
+        },
+        "saturated": {"torque_limit_nm": 0.5, "step_rad": 1.0, "log10_q_angle": -0.7},
+    },
+    "lqr_arm2": {
+        "stiff": {"log10_q_angle": 5.0, "log10_q_velocity": -2.3, "log10_r_torque": -3.7},
+        "weak": {
+            "torque_limit_nm": 1.0,
+            "push_torque_nm": 20.0,
+            "log10_q_angle": -0.7,
+            "log10_q_velocity": -1.3,
+            "log10_r_torque": -0.3,
+        },
+    },
+}
+
+
+@functools.cache
+def _pole_and_lqr_run(name: str, case: str) -> LessonRun[Any, Any]:
+    import dataclasses  # here, not at the top: this block's additions stay in one place
+
+    lesson = LESSONS[name]
+    params = dataclasses.replace(lesson.params_type(), **_POLE_AND_LQR_CASES[name][case])
+    return run_lesson(lesson, params)
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize(
+    ("name", "case"),
+    [(name, case) for name, cases in _POLE_AND_LQR_CASES.items() for case in cases],
+)
+def test_pole_and_lqr_reports_keep_their_texts_apart_with_other_parameters(
+    name: str, case: str, scale: float
+) -> None:
+    figure = new_figure(text_scale=scale)
+    LESSONS[name].draw_report(figure, _pole_and_lqr_run(name, case))
+    collisions = text_collisions(figure)
+    assert not collisions, "\n".join(str(c) for c in collisions)
+
+
+@pytest.mark.parametrize("name", list(_POLE_AND_LQR_CASES))
+def test_pole_and_lqr_reports_on_one_reused_figure_keep_their_texts_apart(name: str) -> None:
+    # the figure is laid out once; its titles are wrapped and its grid labels placed per run
+    runs = [_pole_and_lqr_run(name, case) for case in _POLE_AND_LQR_CASES[name]]
+    for scale in SCALES:
+        figure = new_figure(text_scale=scale)
+        for run in [*runs, _default_run(name)]:
+            LESSONS[name].draw_report(figure, run)
+            collisions = text_collisions(figure)
+            assert not collisions, "\n".join(str(c) for c in collisions)

@@ -1,17 +1,18 @@
 """The LQR reports' titles on as many lines as their room takes: measured in the figure's own
 pixels, so a larger text scale (:func:`lab.plots.render.new_figure`) wraps them sooner.
 
-A title's numbers change with every run, so it is wrapped on every draw; measuring a line is a
-font-metrics look-up (no drawing), well under a millisecond.
+A title's numbers change with every run, so it is wrapped on every draw: a line's width is the
+sum of its characters' advances, each looked up in the font once.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable, Sequence
 
 from matplotlib.figure import Figure
-from matplotlib.font_manager import FontProperties
+from matplotlib.font_manager import FontProperties, findfont, get_font
 
 #: The reports' titles' font size [pt].
 TITLE_FONT_PT = 8.0
@@ -24,15 +25,24 @@ _KEEP = "\u00a0"
 
 
 def text_width_px(figure: Figure, text: str, size_pt: float | str = TITLE_FONT_PT) -> float:
-    """How wide ``text`` is drawn on ``figure`` at ``size_pt`` [pt, or a size name] [px]."""
-    get_renderer = getattr(figure.canvas, "get_renderer", None)
-    if not callable(get_renderer):  # not an Agg canvas: about half an em a character
-        points = FontProperties(size=size_pt).get_size_in_points()
-        return 0.55 * points * figure.dpi / 72.0 * len(text)
-    width, _, _ = get_renderer().get_text_width_height_descent(
-        text, FontProperties(size=size_pt), ismath=False
-    )
-    return float(width)
+    """About how wide ``text`` is drawn on ``figure`` at ``size_pt`` [pt, or a size name] [px]:
+    its characters' advances, a little generous (kerning aside, within a percent)."""
+    points = FontProperties(size=size_pt).get_size_in_points()
+    advances = sum(_advance_px(character, points, figure.dpi) for character in text)
+    return _GENEROUS * advances
+
+
+#: How much wider than the sum of its characters' advances a text is taken to be.
+_GENEROUS = 1.01
+
+
+@functools.lru_cache(maxsize=4096)
+def _advance_px(character: str, size_pt: float, dpi: float) -> float:
+    """A character's advance in the default font [px]: measured once, a text's width is then
+    a sum (laying out every candidate line would take about a millisecond each)."""
+    font = get_font(findfont(FontProperties(size=size_pt)))
+    font.set_size(size_pt, dpi)  # the font object is shared: a renderer sets its size too
+    return float(font.load_char(ord(character)).linearHoriAdvance) / 65536.0
 
 
 def fits_in(figure: Figure, width_px: float) -> Fits:
