@@ -4,12 +4,15 @@ the estimates and of both controllers' errors on the same run."""
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from lab.lesson import LessonRun
 from lab.plots.parameter_estimates import draw_parameter_estimates
+from lab.plots.render import scaled_layout
 from lab.regressor import PARAMETER_LABELS
 from lessons.adaptive_arm.metrics import Metrics
 from lessons.adaptive_arm.model import CONTROLLERS, Params
@@ -55,24 +58,68 @@ def metrics_text(run: LessonRun[Params, Metrics]) -> str:
     return "\n".join(lines)
 
 
+#: The table column's left edge and the plots' right edge [figure fraction], as at text scale 1;
+#: the column moves left only if its (monospace) table is wider than it at the figure's scale.
+TABLE_LEFT = 0.62865
+PLOTS_RIGHT = 0.60621
+#: The table's text: its lines are at most TABLE_CHARACTERS long (a longer divergence reason is
+#: wrapped), and it starts this far into its column and 2 % of the plots' height below their
+#: top [figure fraction].
+TABLE_FONT_PT = 6.5
+TABLE_CHARACTERS = 40
+TABLE_INSET = 0.00733
+#: ‖s‖'s log axis spans at least this many decades, labelled at its powers of ten only (over
+#: less, matplotlib labels the minor ticks, 5×10⁻¹, 6×10⁻¹, …: too wide for the margin).
+MIN_DECADES = 2.0
+
+
+def table_text(run: LessonRun[Params, Metrics]) -> str:
+    """:func:`metrics_text`, after the divergence reason (wrapped to the table's width)."""
+    text = metrics_text(run)
+    if run.diverged and run.result.divergence is not None:
+        reason = textwrap.wrap(f"diverged: {run.result.divergence.reason}", TABLE_CHARACTERS)
+        text = "\n".join([*reason, text])
+    return text
+
+
+def at_least_decades(low: float, high: float, decades: float = MIN_DECADES) -> tuple[float, float]:
+    """(low, high) of a log axis, widened about their geometric middle to span ``decades``."""
+    missing = decades - math.log10(high / low)
+    if missing <= 0:
+        return low, high
+    return low / 10 ** (missing / 2), high * 10 ** (missing / 2)
+
+
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     figure.clear()
     figure.set_layout_engine("none")
+    layout = scaled_layout(figure, left=0.075, right=0.995, top=0.96, bottom=0.08)
+    table_top = layout["top"] - 0.02 * (layout["top"] - layout["bottom"])
+    table = figure.text(
+        0.0,
+        table_top,
+        table_text(run),
+        va="top",
+        ha="left",
+        fontsize=TABLE_FONT_PT,
+        family="monospace",
+    )
+    renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
+    table_width = table.get_window_extent(renderer).width / figure.bbox.width
+    table_left = min(TABLE_LEFT, layout["right"] - table_width - 2 * TABLE_INSET)
+    table.set_x(table_left + TABLE_INSET)
     grid = figure.add_gridspec(
         3,
-        2,
-        width_ratios=(1.45, 1.0),
-        hspace=0.12,
-        wspace=0.05,
-        left=0.075,
-        right=0.995,
-        top=0.96,
-        bottom=0.08,
+        1,
+        hspace=scaled_layout(figure, hspace=0.12)["hspace"],
+        left=layout["left"],
+        right=table_left - (TABLE_LEFT - PLOTS_RIGHT),
+        top=layout["top"],
+        bottom=layout["bottom"],
     )
     error_axes = figure.add_subplot(grid[0, 0])
     estimate_axes = figure.add_subplot(grid[1, 0], sharex=error_axes)
     s_axes = figure.add_subplot(grid[2, 0], sharex=error_axes)
-    text_axes = figure.add_subplot(grid[:, 1])
     trace = run.result.trace
     if len(trace) > 1:
         error = trace.q - trace.q_ref
@@ -110,16 +157,21 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
                 color="#111111",
                 linewidth=1.0,
             )
+            s_axes.set_ylim(*at_least_decades(*s_axes.get_ylim()))
+            s_axes.yaxis.set_minor_formatter(NullFormatter())
         s_axes.set_ylabel("‖s‖ [rad/s]", fontsize=8)
         s_axes.set_xlabel("time [s]", fontsize=8, labelpad=1)
         for axes in (error_axes, estimate_axes, s_axes):
-            axes.tick_params(labelsize=7)
+            axes.tick_params(which="both", labelsize=7)
         for axes in (error_axes, estimate_axes):
             axes.tick_params(labelbottom=False)
-    text_axes.axis("off")
-    text = metrics_text(run)
-    if run.diverged and run.result.divergence is not None:
-        text = f"diverged: {run.result.divergence.reason}\n" + text
-    text_axes.text(0.02, 0.98, text, va="top", ha="left", fontsize=6.5, family="monospace")
     if not math.isfinite(run.metrics.tracking.rms_error_rad):
-        text_axes.set_title("not measured (diverged or too short)", fontsize=7, loc="left")
+        # Under the table, in its column.
+        figure.text(
+            table_left + TABLE_INSET,
+            table.get_window_extent(renderer).y0 / figure.bbox.height - 0.02,
+            "not measured (diverged or too short)",
+            va="top",
+            ha="left",
+            fontsize=7,
+        )

@@ -7,6 +7,7 @@ a new run only sets their data, limits and titles: a full draw, without rebuildi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,7 @@ from matplotlib.text import Text
 
 from lab.controllers.mrac import GAIN_NAMES
 from lab.lesson import LessonRun
-from lab.plots.render import figure_state
+from lab.plots.render import figure_state, scaled_layout
 from lessons.mrac.metrics import Adaptation, Metrics, adaptation
 from lessons.mrac.model import Params
 
@@ -27,6 +28,10 @@ MAX_POINTS = 2000
 #: The smallest V drawn (the log axis needs V > 0).
 V_FLOOR = 1e-12
 STATE_KEY = "mrac_report"
+#: Where a title too wide for its axes is broken onto a second line, by preference: after the
+#: latest clause that fits (a larger text scale or a longer number makes a title wider), else
+#: before "and", else at a space.
+TITLE_BREAKS = (("; ", ", ", ": "), (" and ",), (" ",))
 
 
 def thinned(adapted: Adaptation) -> Adaptation:
@@ -66,12 +71,48 @@ class _Report:
         return self.angle_axes in figure.axes
 
 
+def fit_title(title: Text, content: str, width_px: float) -> None:
+    """Set ``title`` to ``content``, broken into lines (:data:`TITLE_BREAKS`) no wider than
+    ``width_px`` [px] where it can be."""
+    renderer = title.get_figure(root=True).canvas.get_renderer()  # type: ignore[union-attr]
+    font = title.get_fontproperties()
+
+    def width(text: str) -> float:
+        return float(renderer.get_text_width_height_descent(text, font, ismath=False)[0])
+
+    lines, rest = [], content
+    while width(rest) > width_px and (split := _split(rest, width, width_px)) is not None:
+        lines.append(split[0])
+        rest = split[1]
+    title.set_text("\n".join([*lines, rest]))
+
+
+def _split(content: str, width: Callable[[str], float], width_px: float) -> tuple[str, str] | None:
+    """(the longest head that fits, the rest), broken at the most preferred break; None if no
+    head fits."""
+    for separators in TITLE_BREAKS:
+        ends = sorted(
+            (at + len(sep.rstrip()), at + len(sep))
+            for sep in separators
+            for at in range(len(content))
+            if content.startswith(sep, at)
+        )
+        for head_end, tail_start in reversed(ends):
+            if width(content[:head_end]) <= width_px:
+                return content[:head_end], content[tail_start:]
+    return None
+
+
 def _axes(figure: Figure) -> list[Axes]:
     figure.clear()
     # Placed by hand: a layout engine costs more than the drawing.
     figure.set_layout_engine("none")
     grid = figure.add_gridspec(
-        2, 2, left=0.075, right=0.985, top=0.94, bottom=0.09, hspace=0.32, wspace=0.2
+        2,
+        2,
+        **scaled_layout(
+            figure, left=0.075, right=0.985, top=0.94, bottom=0.09, hspace=0.32, wspace=0.2
+        ),
     )
     first = figure.add_subplot(grid[0, 0])
     axes = [first] + [figure.add_subplot(grid[k], sharex=first) for k in ((0, 1), (1, 0), (1, 1))]
@@ -91,7 +132,7 @@ def _build(figure: Figure) -> _Report:
     reference = angle_axes.plot([], [], color="0.6", linewidth=0.8, label="r")[0]
     model = angle_axes.plot([], [], "--", color="0.2", linewidth=1.0, label="model q_m")[0]
     angle = angle_axes.plot([], [], color="#ff7f0e", linewidth=1.2, label="q")[0]
-    angle_axes.legend(loc="lower right", fontsize=6, frameon=False, ncol=3)
+    angle_axes.legend(loc="upper left", fontsize=6, frameon=False, ncol=3)
     error = error_axes.plot([], [], color="#9467bd", linewidth=1.0)[0]
     error_axes.axhline(0.0, color="0.5", linewidth=0.5)
     gains = [gain_axes.plot([], [], color=c, linewidth=1.1, label=n)[0] for c, n in
@@ -102,7 +143,19 @@ def _build(figure: Figure) -> _Report:
     payload = lyapunov_axes.plot([], [], ":", color="#d62728", linewidth=0.8)[0]
     titles = [axes.set_title("", fontsize=7, loc="left") for axes in
               (angle_axes, error_axes, gain_axes, lyapunov_axes)]  # fmt: skip
-    headline = figure.suptitle("", fontsize=8, color="#d62728")
+    # A diverged run's banner, over the middle of the first panel (the figure's top holds the
+    # panels' titles): boxed, so that it reads over the curves it covers.
+    headline = angle_axes.text(
+        0.5,
+        0.5,
+        "",
+        transform=angle_axes.transAxes,
+        ha="center",
+        va="center",
+        fontsize=8,
+        color="#d62728",
+        bbox={"facecolor": "white", "alpha": 0.92, "edgecolor": "#d62728", "boxstyle": "round"},
+    )
     return _Report(angle_axes, error_axes, gain_axes, lyapunov_axes, reference, model, angle,
                    error, gains, matching, lyapunov, payload, titles, headline)  # fmt: skip
 
@@ -143,16 +196,18 @@ def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation)
     picked_up = params.payload_kg > 0 and params.payload_at_s <= t[-1]
     at = [params.payload_at_s] * 2 if picked_up else []
     report.payload.set_data(at, [low / 1.2, high * 1.2] if picked_up else [])
-    report.titles[0].set_text(f"MRAC, γ = {params.gamma:.3g}, reference: {params.reference}")
-    report.titles[1].set_text(
+    titles = (
+        f"MRAC, γ = {params.gamma:.3g}, reference: {params.reference}",
         f"e = q − q_m: RMS (2nd half) {1e3 * metrics.rms_error_rad:.2f} mrad, "
-        f"max {1e3 * metrics.max_error_rad:.1f} mrad"
-    )
-    report.titles[2].set_text("adaptive gains k̂ (solid) and matching k* of the true plant (dashed)")
-    report.titles[3].set_text(
+        f"max {1e3 * metrics.max_error_rad:.1f} mrad",
+        "adaptive gains k̂ (solid) and matching k* of the true plant (dashed)",
         f"V(t): largest rise {100 * metrics.lyapunov_rise:.2g} % of V(0); "
-        f"ρ = {metrics.discrete_margin:.2g} (< 1)"
+        f"ρ = {metrics.discrete_margin:.2g} (< 1)",
     )
+    for title, content in zip(report.titles, titles, strict=True):
+        axes = title.axes
+        assert axes is not None
+        fit_title(title, content, axes.bbox.width)
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
@@ -162,7 +217,11 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
         report = figure_state(figure)[STATE_KEY] = _build(figure)
     trace = run.result.trace
     divergence = run.result.divergence
-    report.headline.set_text("" if divergence is None else f"diverged: {divergence.reason}")
+    fit_title(
+        report.headline,
+        "" if divergence is None else f"diverged: {divergence.reason}",
+        0.85 * report.angle_axes.bbox.width,
+    )
     if len(trace) < 4 or "gains" not in trace.signals:
         report.titles[0].set_text("not measured (too short)")
         return
