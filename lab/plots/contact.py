@@ -18,14 +18,19 @@ import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backend_bases import RendererBase
-from matplotlib.table import Table
+from matplotlib.legend import Legend
+from matplotlib.table import Cell, Table
 from matplotlib.text import Text
+
+from lab.plots.render import text_scale
 
 COMMANDED_COLOR = "#1f77b4"
 MEASURED_COLOR = "#d62728"
 TARGET_COLOR = "#444444"
 AXIS_COLORS = ("#1f77b4", "#2ca02c")
 _SMALL = 7
+#: The room kept between a legend's foot and the curves under it [share of the axes' height].
+LEGEND_CLEARANCE = 0.03
 #: Mantissas limits are rounded out to (steps of about a tenth of the span; half-spans).
 _NICE = (1.0, 1.2, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
 #: Coarser mantissas for a half-span that scales with a slider (the push's displacement ∝ 1/K_d).
@@ -76,6 +81,21 @@ def padded(values: np.ndarray, margin: float = 0.05) -> tuple[float, float]:
     low, high = float(finite.min()), float(finite.max())
     span = high - low if high > low else max(abs(high), 1.0)
     return low - margin * span, high + margin * span
+
+
+def _finite_max(values: np.ndarray) -> float:
+    """The largest finite value, 0 if none (or all negative)."""
+    finite = values[np.isfinite(values)]
+    return max(float(finite.max()), 0.0) if finite.size else 0.0
+
+
+def _height_share(legend: Legend, axes: Axes) -> float:
+    """The legend's height as a share of the axes' (0 on a canvas without a renderer)."""
+    canvas = axes.get_figure(root=True).canvas  # type: ignore[union-attr]
+    get_renderer = getattr(canvas, "get_renderer", None)
+    if get_renderer is None:
+        return 0.0
+    return float(legend.get_window_extent(get_renderer()).height / axes.bbox.height)
 
 
 def _finite_max_abs(*arrays: np.ndarray) -> float:
@@ -224,7 +244,10 @@ class ContactForcePlot:
         )
         axes.set_xlabel("time [s]", fontsize=_SMALL)
         axes.set_ylabel("force on the wall [N]", fontsize=_SMALL)
-        axes.legend(fontsize=_SMALL - 1, frameon=False, loc="upper left")
+        legend = axes.legend(fontsize=_SMALL - 1, frameon=False, loc="upper left")
+        #: The share of the axes' height below the legend's foot: the forces are kept under it (a
+        #: peak or a chattering force would run through the legend, which grows with the text).
+        self.below_legend = 1.0 - _height_share(legend, axes) - LEGEND_CLEARANCE
         self.title = _finish(axes)
 
     @property
@@ -245,7 +268,8 @@ class ContactForcePlot:
         self.measured.set_data(t_s, measured_n)
         x_limits = padded(np.asarray(t_s, dtype=float))
         both = np.concatenate([np.asarray(commanded_n, float), np.asarray(measured_n, float)])
-        y_limits = rounded_away_from_zero(both)
+        # the largest force, as high as the legend's foot (in limits rounded out from it)
+        y_limits = rounded_away_from_zero(np.append(both, _finite_max(both) / self.below_legend))
         self.axes.set_xlim(*x_limits)
         self.axes.set_ylim(*y_limits)
         self.title.text.set_text(title)
@@ -347,7 +371,17 @@ class TextTable:
         table.auto_set_font_size(False)
         table.set_fontsize(font_size)
         table.scale(1.0, 1.1)
+        # matplotlib makes the rows as tall as a 10 pt text at the figure's dpi: they grow with
+        # the text scale (lab.plots.render), but no taller than the axes hold them (the table is
+        # centred on its axes, and would run over their title).
+        rows_height = (n_rows + 1) * table[0, 0].get_height()
+        if rows_height > 1.0:
+            table.scale(1.0, 1.0 / rows_height)
+        # The texts' inset from the left border is a fraction of the cell's width: it shrinks as
+        # the text grows, so that a column keeps room for the text it was sized for.
+        inset = Cell.PAD / text_scale(axes.get_figure(root=True))  # type: ignore[arg-type]
         for (row_index, _), cell in table.get_celld().items():
+            cell.PAD = inset
             cell.set_linewidth(0.3)
             if row_index == 0:
                 cell.set_facecolor("#e8eef5")

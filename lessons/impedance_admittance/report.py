@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.gridspec import SubplotSpec
 
 from lab.lesson import (
     ExperimentResult,
@@ -14,6 +16,7 @@ from lab.lesson import (
 from lab.plots.contact import (
     draw_comparison_table,
 )
+from lab.plots.render import scaled_layout
 from lessons.impedance_admittance.model import (
     STIFF_WALL_N_M,
     ComparisonRow,
@@ -103,7 +106,22 @@ def comparison_rows(params: Params, comparison: dict[str, ComparisonRow]) -> lis
     ]
 
 
-COMPARISON_WIDTHS = (0.235, 0.17, 0.19, 0.2, 0.205)
+#: Each column's width [fraction of the table's], in proportion to its widest text at text scale
+#: 1.25 (the projector's: where they are full), with the rest shared out.
+COMPARISON_WIDTHS = (0.227, 0.199, 0.211, 0.181, 0.182)
+#: The tables' left and right edges [figure fraction]: the plots' at text scale 1, at any scale
+#: (the table needs no margin for tick labels; its columns need the width).
+TABLE_LEFT, TABLE_RIGHT = 0.075, 0.985
+
+
+def table_axes(figure: Figure, cell: SubplotSpec) -> Axes:
+    """The axes of a table in ``cell`` of the layout, :data:`TABLE_LEFT` to :data:`TABLE_RIGHT`."""
+    axes = figure.add_subplot(cell)
+    below = axes.get_position()
+    axes.set_position((TABLE_LEFT, below.y0, TABLE_RIGHT - TABLE_LEFT, below.height))
+    return axes
+
+
 COMPARISON_HEADER = (
     "",
     "textbook: impedance",
@@ -179,12 +197,9 @@ def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
         2,
         2,
         height_ratios=(1.0, 1.1),
-        left=0.075,
-        right=0.985,
-        top=0.94,
-        bottom=0.02,
-        wspace=0.25,
-        hspace=0.42,
+        **scaled_layout(
+            figure, left=0.075, right=0.985, top=0.94, bottom=0.02, wspace=0.25, hspace=0.42
+        ),
     )
     traces = result.data["traces"]
     for column, (environment, title) in enumerate(
@@ -201,7 +216,7 @@ def draw_comparison(figure: Figure, result: ExperimentResult) -> None:
         axes.legend(fontsize=6, frameon=False, loc="upper left")
         axes.set_title(f"contact force: {title}", fontsize=7.5, loc="left")
     draw_comparison_table(
-        figure.add_subplot(grid[1, :]),
+        table_axes(figure, grid[1, :]),
         COMPARISON_HEADER,
         result.data["rows"],
         title="textbook vs measured",

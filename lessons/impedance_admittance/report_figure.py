@@ -9,15 +9,17 @@ limits or the table's shape change.
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
 from lab.lesson import LessonRun
 from lab.plots.contact import ContactForcePlot, ForceDisplacementPlot, TextTable, TrackingPlot
-from lab.plots.render import BlittedFigure, figure_state, register_blitter
+from lab.plots.render import BlittedFigure, figure_state, register_blitter, scaled_layout
 from lessons.impedance_admittance import scenarios as sc
 from lessons.impedance_admittance.model import Metrics, Params, nominal_model, scenario_of
 from lessons.impedance_admittance.report import (
@@ -26,6 +28,7 @@ from lessons.impedance_admittance.report import (
     cell,
     comparison_rows,
     run_rows,
+    table_axes,
 )
 
 
@@ -57,31 +60,31 @@ def _build(
         2,
         3,
         height_ratios=(1.0, 1.0),
-        left=0.075,
-        right=0.985,
-        top=0.94,
-        bottom=0.02,
-        wspace=0.38,
-        hspace=0.42,
+        **scaled_layout(
+            figure, left=0.075, right=0.985, top=0.94, bottom=0.02, wspace=0.38, hspace=0.42
+        ),
     )
     tracking_axes, stiffness_axes, force_axes = (figure.add_subplot(grid[0, k]) for k in range(3))
     tracking = TrackingPlot(tracking_axes)
     tracking_axes.axvspan(sc.PUSH_START_S, sc.RELEASE_S, color="0.85", alpha=0.6, linewidth=0)
-    tracking_axes.text(
+    push = tracking_axes.text(
         sc.PUSH_START_S + 0.02,
         0.02,
         "push",
         fontsize=6,
         transform=tracking_axes.get_xaxis_transform(),
     )
+    _legend_above(tracking_axes, push)
     stiffness = ForceDisplacementPlot(stiffness_axes)
     force = ContactForcePlot(force_axes)
-    table = TextTable(figure.add_subplot(grid[1, :]), header, n_rows, column_widths=widths)
-    # A diverged run's banner, over the middle of the plots (the figure's top holds the three
-    # panels' titles): boxed, so that it reads over the curves it covers.
+    table = TextTable(table_axes(figure, grid[1, :]), header, n_rows, column_widths=widths)
+    # A diverged run's banner, over the middle plot (the figure's top holds the three panels'
+    # titles; draw_report wraps it to the plot's width): boxed, so that it reads over the curves
+    # it covers.
+    middle = stiffness_axes.get_position()
     suptitle = figure.text(
-        0.5,
-        0.78,
+        (middle.x0 + middle.x1) / 2,
+        middle.y0 + 0.4 * middle.height,  # below its legend
         "",
         ha="center",
         va="center",
@@ -99,6 +102,17 @@ def _build(
     blitted = BlittedFigure(figure, changing)
     register_blitter(figure, blitted)
     return _Report((header, n_rows, widths), tracking, stiffness, force, table, suptitle, blitted)
+
+
+def _legend_above(axes: Axes, label: Text) -> None:
+    """Lift the axes' legend (in the lower right, across the push's span) to just above
+    ``label`` (the span's, at its foot): the two stay clear of each other at any text scale."""
+    legend = axes.get_legend()
+    if legend is None:
+        return
+    renderer = axes.get_figure(root=True).canvas.get_renderer()  # type: ignore[union-attr]
+    top = float(axes.transAxes.inverted().transform((0.0, label.get_window_extent(renderer).y1))[1])
+    legend.set_bbox_to_anchor((0.0, top, 1.0, 1.0 - top), transform=axes.transAxes)
 
 
 def _report_on(
@@ -148,10 +162,22 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     report.table.update(rows, title=title)
     view = _show_run(report, run)
     divergence = run.result.divergence if run.diverged else None
-    report.suptitle.set_text(
+    banner = (
         "" if divergence is None else f"DIVERGED at {divergence.time_s:.2f} s: {divergence.reason}"
     )
+    report.suptitle.set_text(_wrapped(report.suptitle, banner, report.stiffness.axes.bbox.width))
     report.blitted.view = (view, report.table.row_labels)
+
+
+def _wrapped(text: Text, content: str, width_px: float) -> str:
+    """``content`` broken at spaces into lines about ``width_px`` [px] wide in ``text``'s font
+    (from its mean character width there)."""
+    if not content:
+        return content
+    renderer = text.get_figure(root=True).canvas.get_renderer()  # type: ignore[union-attr]
+    line_px = renderer.get_text_width_height_descent(content, text.get_fontproperties(), False)[0]
+    characters = max(10, int(len(content) * 0.8 * width_px / max(line_px, 1.0)))
+    return "\n".join(textwrap.wrap(content, characters))
 
 
 def _show_run(report: _Report, run: LessonRun[Params, Metrics]) -> tuple[object, ...]:
