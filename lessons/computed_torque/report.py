@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import cmath
 import math
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,10 +18,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.text import Text
+from matplotlib.transforms import offset_copy
 
 from lab.lesson import LessonRun
 from lab.plots.envelope import min_max_envelope
-from lab.plots.render import figure_state
+from lab.plots.render import figure_state, scaled_layout, text_scale
 from lessons.computed_torque.arms import Arm, motion_end_s
 from lessons.computed_torque.controllers import lesson_trajectory
 from lessons.computed_torque.model import (
@@ -98,6 +100,13 @@ def metrics_text(run: LessonRun[Params, Metrics]) -> str:
 
 
 STATE_KEY = "computed_torque_report"
+#: Where the status (a divergence, or that nothing was measured) starts [fraction of the table's
+#: width]: right of the table's rows.
+STATUS_AT = 0.56
+#: The plots' foot and the height of the table's room under them [figure fraction], at text
+#: scale 1 (both grow with it): the table of the four laws compared, and a divergence, fits.
+PLOTS_BOTTOM = 0.318165
+TABLE_HEIGHT = 0.288321
 
 
 @dataclass
@@ -122,25 +131,58 @@ class _Report:
         return self.error_axes.figure is figure and self.error_axes in figure.axes
 
 
+def set_ylabel(axes: Axes, label: str, fontsize: float = 8) -> bool:
+    """``label`` on ``axes``' y axis, its unit on a second line if it is longer than the axes are
+    tall (the plots are shorter and the text larger at a larger text scale), then closer to the
+    tick labels; whether it was broken so."""
+    text = axes.set_ylabel(label, fontsize=fontsize)
+    renderer = axes.get_figure(root=True).canvas.get_renderer()  # type: ignore[union-attr]
+    length_px = renderer.get_text_width_height_descent(label, text.get_fontproperties(), False)[0]
+    if length_px <= axes.bbox.height or " [" not in label:
+        return False
+    axes.set_ylabel("\n[".join(label.rsplit(" [", 1)), fontsize=fontsize, labelpad=1)
+    return True
+
+
+def wrapped(text: Text, content: str, width_px: float) -> str:
+    """``content``'s lines broken at spaces into lines about ``width_px`` [px] wide in ``text``'s
+    font (from its mean character width there)."""
+    if not content:
+        return content
+    renderer = text.get_figure(root=True).canvas.get_renderer()  # type: ignore[union-attr]
+    font = text.get_fontproperties()
+    lines = []
+    for line in content.split("\n"):
+        line_px = renderer.get_text_width_height_descent(line, font, False)[0]
+        characters = max(10, int(len(line) * 0.95 * width_px / max(line_px, 1.0)))
+        lines += textwrap.wrap(line, characters)
+    return "\n".join(lines)
+
+
 def _build(figure: Figure, shape: tuple[int, tuple[str, ...], bool]) -> _Report:
     """The axes, one line per trace and the legends, without data."""
     n_joints, term_names, predict = shape
     figure.clear()
-    # Placed by hand (the lab's figures are constrained): the table's row is the table's room.
+    # Placed by hand (the lab's figures are constrained): the table's room below the plots holds
+    # text, so it grows with the text scale (and the plots above it shrink).
     figure.set_layout_engine("none")
+    scale = text_scale(figure)
     grid = figure.add_gridspec(
-        3,
+        2,
         1,
-        height_ratios=(1.0, 1.0, 0.95),
-        hspace=0.1,
-        left=0.075,
-        right=0.985,
-        top=0.955,
-        bottom=0.0,
+        **scaled_layout(figure, hspace=0.098333, left=0.075, right=0.985, top=0.955),
+        bottom=PLOTS_BOTTOM * scale,
     )
     error_axes = figure.add_subplot(grid[0])
     torque_axes = figure.add_subplot(grid[1], sharex=error_axes)
-    text_axes = figure.add_subplot(grid[2])
+    if set_ylabel(error_axes, "e = q_d − q [mrad]"):
+        # The y labels take two lines (the torque's too): the left margin holds one more.
+        line = 1.2 * 8 / 72 * figure.dpi / figure.bbox.width
+        grid.update(left=scaled_layout(figure, left=0.075)["left"] + line)
+        for axes in (error_axes, torque_axes):  # (update moves only pyplot's axes)
+            axes.set_position(grid[axes is torque_axes].get_position(figure))
+    plots = error_axes.get_position()
+    text_axes = figure.add_axes((plots.x0, 0.0, plots.width, TABLE_HEIGHT * scale))
     errors, predictions = [], []
     for j in range(n_joints):
         color = JOINT_COLORS[j % len(JOINT_COLORS)]
@@ -150,7 +192,6 @@ def _build(figure: Figure, shape: tuple[int, tuple[str, ...], bool]) -> _Report:
                 [], [], color=color, linewidth=1.0, linestyle="--", alpha=0.8
             )
     error_axes.axhline(0.0, color="#777777", linewidth=0.6)
-    error_axes.set_ylabel("e = q_d − q [mrad]", fontsize=8)
     error_axes.tick_params(labelbottom=False, labelsize=7)
     error_axes.legend(loc="upper right", fontsize=6, frameon=False, ncol=min(4, n_joints))
     terms = []
@@ -164,7 +205,17 @@ def _build(figure: Figure, shape: tuple[int, tuple[str, ...], bool]) -> _Report:
     text_axes.axis("off")
     # Below the torque axes' time label.
     table = text_axes.text(0.0, 0.8, "", va="top", ha="left", fontsize=6.5, family="monospace")
-    status = text_axes.set_title("", fontsize=7, loc="left")
+    # Beside the table's rows (its first line, the gains, may be long): a divergence, or that
+    # nothing was measured.
+    status = text_axes.text(
+        STATUS_AT,
+        0.8,
+        "",
+        va="top",
+        ha="left",
+        fontsize=7,
+        transform=offset_copy(text_axes.transAxes, figure, y=-1.2 * 6.5, units="points"),
+    )
     return _Report(
         shape, error_axes, torque_axes, errors, predictions, terms, applied, table, status
     )
@@ -203,7 +254,7 @@ def _show_torque(
     for line, values in zip(report.terms, trace.terms.values(), strict=True):
         _show(line, t, values[shown, joint])
     _show(report.applied, t, trace.tau[shown, joint])
-    report.torque_axes.set_ylabel(f"joint {joint + 1} torque [N·m]", fontsize=8)
+    set_ylabel(report.torque_axes, f"joint {joint + 1} torque [N·m]")
 
 
 def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> None:
@@ -227,9 +278,11 @@ def draw_report(arm: Arm, figure: Figure, run: LessonRun[Params, Metrics]) -> No
             axes.relim()
             axes.autoscale_view()
         report.error_axes.set_xlim(0.0, end)
-    text = metrics_text(run)
+    report.table.set_text(metrics_text(run))
+    status = []
     if run.diverged and run.result.divergence is not None:
-        text = f"diverged: {run.result.divergence.reason}\n" + text
-    report.table.set_text(text)
-    measured = math.isfinite(run.metrics.tracking.rms_error_rad)
-    report.status.set_text("" if measured else "not measured (diverged or too short)")
+        status.append(f"diverged: {run.result.divergence.reason}")
+    if not math.isfinite(run.metrics.tracking.rms_error_rad):
+        status.append("not measured (diverged or too short)")
+    width_px = (1.0 - STATUS_AT) * report.table.axes.bbox.width  # type: ignore[union-attr]
+    report.status.set_text(wrapped(report.status, "\n".join(status), width_px))
