@@ -96,3 +96,101 @@ def test_hidden_axes_and_legends_do_not_count() -> None:
     table = figure.add_axes((0.1, 0.1, 0.8, 0.8))
     table.axis("off")
     assert text_collisions(figure) == []
+
+
+# -- mrac, adaptive_arm, impedance_admittance, computed_torque, mpc_swing_up: other runs --------
+#: Runs whose texts are longer or placed otherwise than the default's: (lesson, parameters,
+#: duration [s] or None for the lesson's, whether the run is marked diverged).
+OTHER_RUNS: dict[str, tuple[str, dict[str, Any], float | None, bool]] = {
+    "mrac-sines": ("mrac", {"reference": "sines"}, None, False),
+    "mrac-ramp-slow": ("mrac", {"reference": "ramp", "log10_gamma": -1.0}, None, False),
+    "mrac-diverged": ("mrac", {}, None, True),
+    "adaptive_arm-not_exciting": (
+        "adaptive_arm",
+        {"trajectory": "not_exciting", "compare_on_sim": True},
+        12.0,
+        False,
+    ),
+    "adaptive_arm-diverged": ("adaptive_arm", {"log10_gamma": 3.0}, 3.0, True),
+    "adaptive_arm-too_short": ("adaptive_arm", {}, 0.01, False),
+    "impedance_admittance-admittance": (
+        "impedance_admittance",
+        {"controller": "admittance", "inner_kd_nms_rad": 200.0},
+        None,
+        False,
+    ),
+    "impedance_admittance-compared": (
+        "impedance_admittance",
+        {"compare_on_sim": True},
+        None,
+        False,
+    ),
+    "impedance_admittance-diverged": ("impedance_admittance", {}, None, True),
+    "computed_torque-compared-diverged": (
+        "computed_torque",
+        {"compare_on_sim": True},
+        None,
+        True,
+    ),
+    "computed_torque_arm7-payload": (
+        "computed_torque_arm7",
+        {
+            "payload_kg": 3.0,
+            "mass_error_pct": -50.0,
+            "controller": "robust",
+            "speed": 2.0,
+            "trajectory": "sines",
+        },
+        None,
+        False,
+    ),  # fmt: skip
+    "mpc_swing_up-no_way_up": (
+        "mpc_swing_up",
+        {"torque_limit_nm": 0.5, "horizon_steps": 5},
+        None,
+        False,
+    ),
+}
+#: The longest reason the simulation gives.
+LONG_REASON = "a joint spun faster than 100 rad/s (or became NaN): the loop is unstable"
+
+
+@functools.cache
+def _other_run(case: str) -> LessonRun[Any, Any]:
+    import dataclasses
+
+    from lab.sim.divergence import Divergence
+
+    name, values, duration_s, diverged = OTHER_RUNS[case]
+    lesson = LESSONS[name]
+    run = run_lesson(lesson, lesson.params_type(**values), duration_s=duration_s)
+    if diverged:  # as the simulation would have stopped it (the trace kept)
+        result = dataclasses.replace(run.result, divergence=Divergence(1.0, LONG_REASON))
+        run = dataclasses.replace(run, result=result)
+    return run
+
+
+@pytest.mark.parametrize("scale", SCALES)
+@pytest.mark.parametrize("case", list(OTHER_RUNS))
+def test_other_runs_of_these_reports_have_no_texts_over_each_other_or_past_the_edge(
+    case: str, scale: float
+) -> None:
+    figure = new_figure(text_scale=scale)
+    LESSONS[OTHER_RUNS[case][0]].draw_report(figure, _other_run(case))
+    collisions = text_collisions(figure)
+    assert not collisions, "\n".join(str(c) for c in collisions)
+
+
+@pytest.mark.parametrize("scale", SCALES)
+def test_a_reused_blitted_report_places_a_diverged_runs_banner_clear_of_the_texts(
+    scale: float,
+) -> None:
+    figure = new_figure(text_scale=scale)
+    lesson = LESSONS["impedance_admittance"]
+    for run in (
+        _default_run("impedance_admittance"),
+        _other_run("impedance_admittance-diverged"),
+    ):
+        lesson.draw_report(figure, run)
+        collisions = text_collisions(figure)
+        assert not collisions, "\n".join(str(c) for c in collisions)

@@ -12,13 +12,15 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from lab.lesson import LessonRun
+from lab.plots.render import text_scale
 from lab.sim.trace import Trace
 
 #: Predictions drawn on the angle panel (evenly spread over the swing-up).
 PREDICTIONS_SHOWN = 4
 PREDICTION_COLOR = "#1f77b4"
 ANGLE_COLOR = "#ff7f0e"
-#: The angle panel's title wraps at this many characters.
+#: The angle panel's title wraps at this many characters at text scale 1 (fewer at a larger
+#: one: the same width of larger text).
 TITLE_CHARACTERS = 120
 
 
@@ -37,7 +39,7 @@ def draw_report(figure: Figure, run: LessonRun[Any, Any]) -> None:
     title = f"{metrics.message} · challenges {passed}/{len(run.challenges)}"
     title += " · diverged" if run.diverged else ""
     angle_axes.set_title(
-        "\n".join(textwrap.wrap(title, TITLE_CHARACTERS)),
+        "\n".join(textwrap.wrap(title, int(TITLE_CHARACTERS / text_scale(figure)))),
         fontsize=8,
         loc="left",
     )
