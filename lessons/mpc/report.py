@@ -209,14 +209,34 @@ def _title_rooms_px(figure: Figure, grid: GridSpec) -> tuple[float, float]:
     return (lefts[1] - lefts[0]) * width - gap_px, (1.0 - lefts[1]) * width - 2.0
 
 
+_WIDTHS: dict[tuple[str, float, float], float] = {}
+#: At most this many measured lines are kept (the titles of a few hundred runs).
+_MAX_WIDTHS = 4096
+
+
+def _width_px(line: str, fontsize: float, dpi: float, renderer: RendererBase) -> float:
+    """How wide ``line`` is [px] at ``fontsize`` [pt] and ``dpi`` (the wrap tries many breaks
+    of the same words: each is measured once)."""
+    key = (line, fontsize, dpi)
+    found = _WIDTHS.get(key)
+    if found is None:
+        if len(_WIDTHS) >= _MAX_WIDTHS:
+            _WIDTHS.clear()
+        font = FontProperties(size=fontsize)
+        found = _WIDTHS[key] = float(
+            renderer.get_text_width_height_descent(line, font, ismath=False)[0]
+        )
+    return found
+
+
 def _wrap(text: str, fontsize: float, width_px: float, renderer: RendererBase) -> str:
     """``text`` with each line broken at spaces into as few lines as fit ``width_px`` (a
     single word wider than that stays whole): after its "; " if each part then fits, else
     into lines of about even widths. A no-break space keeps a value with its unit."""
-    font = FontProperties(size=fontsize)
+    dpi = float(renderer.dpi)
 
     def width(line: str) -> float:
-        return float(renderer.get_text_width_height_descent(line, font, ismath=False)[0])
+        return _width_px(line, fontsize, dpi, renderer)
 
     def fits(line: str) -> bool:
         return width(line) <= width_px
