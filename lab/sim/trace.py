@@ -186,7 +186,14 @@ class TraceRecorder:
                     raise KeyError("new terms")
             for signal in self._signals:
                 value = signals[signal.name]
-                pending += value.tolist() if type(value) is np.ndarray else _floats(value)
+                if type(value) is float:  # a controller written in plain floats (MRAC's)
+                    pending.append(value)
+                elif type(value) is np.ndarray:
+                    pending += value.tolist()
+                elif type(value) is list and all(type(v) is float for v in value):
+                    pending += value
+                else:
+                    pending += _floats(value)
         except (KeyError, AttributeError, TypeError):
             del pending[rows * width :]
             self._append_slowly(fixed, terms, signals)

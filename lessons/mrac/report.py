@@ -2,11 +2,14 @@
 matching value (from the true plant), and V(t).
 
 The axes and lines are built once per figure (kept in :func:`~lab.plots.render.figure_state`);
-a new run only sets their data, limits and titles: a full draw, without rebuilding the axes.
+a new run only sets their data, limits and titles, and the figure is blitted
+(:class:`~lab.plots.render.BlittedFigure`): the axes, ticks and legends are drawn once per view
+(the limits, rounded out to nice numbers), the curves and titles over them.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,7 +21,8 @@ from matplotlib.text import Text
 
 from lab.controllers.mrac import GAIN_NAMES
 from lab.lesson import LessonRun
-from lab.plots.render import figure_state, scaled_layout
+from lab.plots.contact import rounded_away_from_zero, rounded_out
+from lab.plots.render import BlittedFigure, figure_state, register_blitter, scaled_layout
 from lessons.mrac.metrics import Adaptation, Metrics, adaptation
 from lessons.mrac.model import Params
 
@@ -66,6 +70,7 @@ class _Report:
     payload: Line2D
     titles: list[Text]
     headline: Text
+    blitted: BlittedFigure
 
     def is_on(self, figure: Figure) -> bool:
         return self.angle_axes in figure.axes
@@ -156,18 +161,27 @@ def _build(figure: Figure) -> _Report:
         color="#d62728",
         bbox={"facecolor": "white", "alpha": 0.92, "edgecolor": "#d62728", "boxstyle": "round"},
     )
+    # What a run changes, in the order a full draw draws it (each axes' lines, then its texts).
+    changing = [reference, model, angle, titles[0], headline, error, titles[1], *gains, *matching,
+                titles[2], lyapunov, payload, titles[3]]  # fmt: skip
+    blitted = BlittedFigure(figure, changing)
+    register_blitter(figure, blitted)
     return _Report(angle_axes, error_axes, gain_axes, lyapunov_axes, reference, model, angle,
-                   error, gains, matching, lyapunov, payload, titles, headline)  # fmt: skip
+                   error, gains, matching, lyapunov, payload, titles, headline,
+                   blitted)  # fmt: skip
 
 
-def _span(values: np.ndarray, room_above: float = 0.05) -> tuple[float, float]:
-    """A padded (low, high) of finite ``values``; (0, 1) if none."""
-    finite = values[np.isfinite(values)]
-    if finite.size == 0:
-        return 0.0, 1.0
-    low, high = float(finite.min()), float(finite.max())
-    pad = max(high - low, 1e-9) * 0.05
-    return low - pad, high + pad + room_above * max(high - low, 1e-9)
+def _span(values: np.ndarray, room_above: float = 0.0) -> tuple[float, float]:
+    """The finite ``values``' range rounded out to nice numbers (most slider changes keep it,
+    and with it the blitted background), then ``room_above`` of it added on top (for a
+    legend); (0, 1) if none."""
+    low, high = rounded_out(values)
+    return low, high + room_above * (high - low)
+
+
+def _decades(low: float, high: float) -> tuple[float, float]:
+    """A log axis' view from ``low`` to ``high`` (> 0), out to whole powers of ten."""
+    return 10.0 ** math.floor(math.log10(low)), 10.0 ** math.ceil(math.log10(high) + 1e-12)
 
 
 def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation) -> None:
@@ -183,7 +197,7 @@ def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation)
     report.angle_axes.set_ylim(*_span(np.concatenate([r_deg, q_deg, model_deg]), 0.15))
     error_mrad = 1e3 * adapted.error[:, 0]
     report.error.set_data(t, error_mrad)
-    report.error_axes.set_ylim(*_span(np.append(error_mrad, 0.0)))
+    report.error_axes.set_ylim(*rounded_away_from_zero(error_mrad))
     for k in range(len(GAIN_NAMES)):
         report.gains[k].set_data(t, adapted.gains[:, k])
         report.matching[k].set_data(t, adapted.matching[:, k])
@@ -192,7 +206,7 @@ def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation)
     values = np.maximum(adapted.lyapunov, V_FLOOR)
     report.lyapunov.set_data(t, values)
     low, high = float(np.nanmin(values)), float(np.nanmax(values))
-    report.lyapunov_axes.set_ylim(low / 1.2, max(high * 1.2, low * 1.5))
+    report.lyapunov_axes.set_ylim(*_decades(low, high))
     picked_up = params.payload_kg > 0 and params.payload_at_s <= t[-1]
     at = [params.payload_at_s] * 2 if picked_up else []
     report.payload.set_data(at, [low / 1.2, high * 1.2] if picked_up else [])
@@ -208,6 +222,10 @@ def _show(report: _Report, run: LessonRun[Params, Metrics], adapted: Adaptation)
         axes = title.axes
         assert axes is not None
         fit_title(title, content, axes.bbox.width)
+    report.blitted.view = tuple(
+        (axes.get_xlim(), axes.get_ylim())
+        for axes in (report.angle_axes, report.error_axes, report.gain_axes, report.lyapunov_axes)
+    )
 
 
 def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
