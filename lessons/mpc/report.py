@@ -233,7 +233,7 @@ def _wrap(text: str, fontsize: float, width_px: float, renderer: RendererBase) -
     """``text`` with each line broken at spaces into as few lines as fit ``width_px`` (a
     single word wider than that stays whole): after its "; " if each part then fits, else
     into lines of about even widths. A no-break space keeps a value with its unit."""
-    dpi = float(renderer.dpi)
+    dpi = float(renderer.dpi)  # type: ignore[attr-defined]  # (Agg's renderer has it)
 
     def width(line: str) -> float:
         return _width_px(line, fontsize, dpi, renderer)
