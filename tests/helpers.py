@@ -81,3 +81,31 @@ def count_full_draws(figure: Any) -> list[int]:
 
     canvas.draw = counted_draw
     return draws
+
+
+def full_draw_of_report(lesson: Any, run: Any, text_scale: float = 1.0) -> Any:
+    """The report of ``run`` on a fresh figure, drawn in full (as for a download): (H, W, 3)."""
+    import io
+
+    import numpy as np
+    from matplotlib.image import imread
+
+    from lab.plots.render import figure_to_png, new_figure
+
+    figure = new_figure(text_scale=text_scale)
+    lesson.draw_report(figure, run)
+    rgba = imread(io.BytesIO(figure_to_png(figure)))
+    return np.round(rgba[..., :3] * 255).astype(np.uint8)
+
+
+def differing_off_the_frames(figure: Any, image: Any, expected: Any, frame_px: int = 2) -> int:
+    """:func:`differing_px` without the columns within ``frame_px`` of any axes' left or right
+    frame (a blitted curve or limit line that starts on a frame is drawn over it; a full draw
+    draws the frame over the curve)."""
+    import numpy as np
+
+    keep = np.ones(image.shape[1], dtype=bool)
+    for axes in figure.axes:
+        for x in (axes.bbox.x0, axes.bbox.x1):
+            keep[max(0, round(x) - frame_px) : round(x) + frame_px + 1] = False
+    return differing_px(image[:, keep], expected[:, keep])

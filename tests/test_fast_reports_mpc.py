@@ -5,17 +5,20 @@ its shape changes (the arm's run, the sweep)."""
 from __future__ import annotations
 
 import dataclasses
-import io
 from typing import Any
 
 import numpy as np
 import pytest
-from helpers import count_full_draws, differing_px
+from helpers import (
+    count_full_draws,
+    differing_off_the_frames,
+    differing_px,
+    full_draw_of_report,
+)
 from matplotlib.figure import Figure
-from matplotlib.image import imread
 
 from lab.lesson import LessonRun, run_lesson
-from lab.plots.render import figure_to_png, figure_to_rgb, new_figure
+from lab.plots.render import figure_to_rgb, new_figure
 from lessons import LESSONS
 
 #: Pixels a blitted report may differ by from a full draw of the same run, away from the axes'
@@ -23,8 +26,6 @@ from lessons import LESSONS
 #: The frames themselves are left out: the limits' dotted lines run from frame to frame
 #: (blitting draws them over the frames, a full draw the frames over them).
 BLIT_TOLERANCE_PX = 150
-#: How far either side of a frame's column is left out [px].
-FRAME_PX = 2
 SCALES = (1.0, 1.25)
 
 
@@ -33,19 +34,8 @@ def _run(**changes: Any) -> LessonRun[Any, Any]:
     return run_lesson(lesson, dataclasses.replace(lesson.default_params(), **changes))
 
 
-def _differing_off_the_frames(figure: Figure, image: np.ndarray, expected: np.ndarray) -> int:
-    keep = np.ones(image.shape[1], dtype=bool)
-    for axes in figure.axes:
-        for x in (axes.bbox.x0, axes.bbox.x1):
-            keep[max(0, round(x) - FRAME_PX) : round(x) + FRAME_PX + 1] = False
-    return differing_px(image[:, keep], expected[:, keep])
-
-
 def _full_draw(run: LessonRun[Any, Any], scale: float) -> np.ndarray:
-    figure = new_figure(text_scale=scale)
-    LESSONS["mpc"].draw_report(figure, run)
-    rgba = imread(io.BytesIO(figure_to_png(figure)))
-    return np.round(rgba[..., :3] * 255).astype(np.uint8)
+    return full_draw_of_report(LESSONS["mpc"], run, scale)
 
 
 def _draw(figure: Figure, run: LessonRun[Any, Any]) -> np.ndarray:
@@ -62,7 +52,7 @@ def test_after_a_slider_change_the_blitted_report_is_a_full_draw_of_the_same_run
     second = _run(horizon_steps=60, torque_limit_nm=15.0, angle_max_rad=1.0)
     before = _draw(figure, first)
     after = _draw(figure, second)
-    differing = _differing_off_the_frames(figure, after, _full_draw(second, scale))
+    differing = differing_off_the_frames(figure, after, _full_draw(second, scale))
     assert differing <= BLIT_TOLERANCE_PX, f"{differing} px differ from a full draw"
     assert differing_px(after, before) > 2000, "other parameters change the report"
 
@@ -75,7 +65,7 @@ def test_a_change_that_keeps_the_view_draws_no_new_background(scale: float) -> N
     draws = count_full_draws(figure)
     image = _draw(figure, second)
     assert draws == [], "the same rounded-out limits and layout keep the background"
-    differing = _differing_off_the_frames(figure, image, _full_draw(second, scale))
+    differing = differing_off_the_frames(figure, image, _full_draw(second, scale))
     assert differing <= BLIT_TOLERANCE_PX, f"{differing} px differ from a full draw"
 
 
@@ -86,7 +76,7 @@ def test_a_figure_reused_across_shapes_is_a_full_draw_of_each_run(scale: float) 
     runs.append(runs[0])
     for k, run in enumerate(runs):
         image = _draw(figure, run)
-        differing = _differing_off_the_frames(figure, image, _full_draw(run, scale))
+        differing = differing_off_the_frames(figure, image, _full_draw(run, scale))
         assert differing <= BLIT_TOLERANCE_PX, f"run {k}: {differing} px differ from a full draw"
 
 
@@ -97,7 +87,7 @@ def test_a_title_that_needs_more_room_moves_the_panels_and_redraws_the_backgroun
     top = figure.axes[0].get_position().y1
     draws = count_full_draws(figure)
     image = _draw(figure, long)
-    assert _differing_off_the_frames(figure, image, _full_draw(long, 1.25)) <= BLIT_TOLERANCE_PX
+    assert differing_off_the_frames(figure, image, _full_draw(long, 1.25)) <= BLIT_TOLERANCE_PX
     if figure.axes[0].get_position().y1 != top:
         assert draws, "a moved panel is a new view"
 
@@ -109,4 +99,4 @@ def test_a_figure_cleared_by_someone_else_is_built_again() -> None:
     figure.clear()
     figure.add_subplot().plot([0, 1], [0, 1])
     image = _draw(figure, run)
-    assert _differing_off_the_frames(figure, image, _full_draw(run, 1.0)) <= BLIT_TOLERANCE_PX
+    assert differing_off_the_frames(figure, image, _full_draw(run, 1.0)) <= BLIT_TOLERANCE_PX

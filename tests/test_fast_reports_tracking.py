@@ -5,17 +5,19 @@ changes."""
 from __future__ import annotations
 
 import dataclasses
-import io
 from typing import Any
 
 import numpy as np
 import pytest
-from helpers import count_full_draws, differing_px
-from matplotlib.figure import Figure
-from matplotlib.image import imread
+from helpers import (
+    count_full_draws,
+    differing_off_the_frames,
+    differing_px,
+    full_draw_of_report,
+)
 
 from lab.lesson import LessonRun, run_lesson
-from lab.plots.render import figure_to_png, figure_to_rgb, new_figure
+from lab.plots.render import figure_to_rgb, new_figure
 from lessons import LESSONS
 
 #: Pixels a blitted report may differ by from a full draw of the same run, away from the plots'
@@ -23,8 +25,6 @@ from lessons import LESSONS
 #: The frames themselves are left out: every trace starts at t = 0 on the left one (blitting
 #: draws the curves over it, a full draw the frame over them).
 BLIT_TOLERANCE_PX = 150
-#: How far either side of a frame's column is left out [px].
-FRAME_PX = 2
 
 
 def _run(name: str, **changes: Any) -> LessonRun[Any, Any]:
@@ -32,19 +32,8 @@ def _run(name: str, **changes: Any) -> LessonRun[Any, Any]:
     return run_lesson(lesson, dataclasses.replace(lesson.default_params(), **changes))
 
 
-def _differing_off_the_frames(figure: Figure, image: np.ndarray, expected: np.ndarray) -> int:
-    keep = np.ones(image.shape[1], dtype=bool)
-    for axes in figure.axes:
-        for x in (axes.bbox.x0, axes.bbox.x1):
-            keep[max(0, round(x) - FRAME_PX) : round(x) + FRAME_PX + 1] = False
-    return differing_px(image[:, keep], expected[:, keep])
-
-
 def _full_draw(name: str, run: LessonRun[Any, Any]) -> np.ndarray:
-    figure = new_figure()
-    LESSONS[name].draw_report(figure, run)
-    rgba = imread(io.BytesIO(figure_to_png(figure)))
-    return np.round(rgba[..., :3] * 255).astype(np.uint8)
+    return full_draw_of_report(LESSONS[name], run)
 
 
 #: A slider change per lesson that changes the view, and one that keeps it.
@@ -66,7 +55,7 @@ def test_after_a_slider_change_the_blitted_report_is_a_full_draw_of_the_same_run
     before = figure_to_rgb(figure)
     LESSONS[name].draw_report(figure, second)
     after = figure_to_rgb(figure)
-    assert _differing_off_the_frames(figure, after, _full_draw(name, second)) <= BLIT_TOLERANCE_PX
+    assert differing_off_the_frames(figure, after, _full_draw(name, second)) <= BLIT_TOLERANCE_PX
     assert differing_px(after, before) > 2000, "other gains change the report"
 
 
@@ -81,4 +70,4 @@ def test_a_change_that_keeps_the_view_draws_no_new_background(name: str) -> None
     image = figure_to_rgb(figure)
     assert draws == [], "the same rounded-out limits keep the background"
     assert differing_px(image, _full_draw(name, first)) > 500, "yet the curves moved"
-    assert _differing_off_the_frames(figure, image, _full_draw(name, second)) <= BLIT_TOLERANCE_PX
+    assert differing_off_the_frames(figure, image, _full_draw(name, second)) <= BLIT_TOLERANCE_PX

@@ -287,17 +287,7 @@ def _draw_grid(
                 [0.0, end[0]], [0.0, sign * end[1]], color=GRID_COLOR, lw=0.8, zorder=1
             )
         # The number alone, centred on its ray: "ζ = …" labels overlap where rays bunch up.
-        label = axes.text(
-            _ZETA_LABEL_RADIUS * end[0],
-            _ZETA_LABEL_RADIUS * end[1],
-            f"{zeta:g}",
-            color="0.4",
-            fontsize=7,
-            ha="center",
-            va="center",
-            bbox=_LABEL_BOX,
-            zorder=_LABEL_ZORDER,
-        )
+        label = _grid_label(axes, _ZETA_LABEL_RADIUS * end, f"{zeta:g}", "center")
         drawn.append(label)
         # Crowded: further in along the ray, so the two neighbours sit at different heights.
         inner = _STAGGERED_LABEL_RADIUS * end
@@ -309,17 +299,7 @@ def _draw_grid(
             wn * np.cos(angle), wn * np.sin(angle), color=GRID_COLOR, lw=0.8, zorder=1
         )
         # The number alone, just under the real axis where the circle crosses it.
-        label = axes.text(
-            -wn,
-            -_WN_LABEL_OFFSET * radius,
-            f"{wn:g}",
-            color="0.4",
-            fontsize=7,
-            ha="center",
-            va="top",
-            bbox=_LABEL_BOX,
-            zorder=_LABEL_ZORDER,
-        )
+        label = _grid_label(axes, (-wn, -_WN_LABEL_OFFSET * radius), f"{wn:g}", "top")
         drawn.append(label)
         # Crowded: just above the axis instead.
         wn_labels.append((label, (-wn, _WN_LABEL_OFFSET * radius), "bottom"))
@@ -343,6 +323,13 @@ def _draw_grid(
 
 #: A grid label, where it goes [rad/s] if it runs into its neighbour, and its alignment there.
 _Movable = tuple[Text, tuple[float, float], Literal["bottom", "center"]]
+
+
+def _grid_label(axes: Axes, at: ArrayLike, text: str, va: Literal["center", "top"]) -> Text:
+    """A grid line's number (a ζ ray's, an ωn circle's) at ``at`` (data coordinates), boxed."""
+    x, y = (float(v) for v in np.asarray(at, dtype=float))
+    return axes.text(x, y, text, color="0.4", fontsize=7, ha="center", va=va, bbox=_LABEL_BOX,
+                     zorder=_LABEL_ZORDER)  # fmt: skip
 
 
 def _stagger_crowded(axes: Axes, labels: Sequence[_Movable]) -> None:

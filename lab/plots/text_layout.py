@@ -13,11 +13,9 @@ from dataclasses import dataclass
 
 from matplotlib.axes import Axes
 from matplotlib.axis import Tick
-from matplotlib.backend_bases import RendererBase
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 from matplotlib.text import Text
-from matplotlib.transforms import Bbox
 
 from lab.plots.render import all_artists_drawn
 
@@ -49,6 +47,7 @@ def text_collisions(figure: Figure, tolerance_px: float = TOLERANCE_PX) -> list[
         figure.canvas.draw()
         renderer = figure.canvas.get_renderer()  # type: ignore[attr-defined]
         boxes = [(_label(text), text.get_window_extent(renderer)) for text in _drawn_texts(figure)]
+    boxes = [(label, box) for label, box in boxes if box.width >= 1 and box.height >= 1]
     collisions: list[TextCollision] = []
     width, height = figure.bbox.width, figure.bbox.height
     for label, box in boxes:
@@ -77,12 +76,11 @@ def _drawn_texts(figure: Figure) -> list[Text]:
             hidden |= _hidden_axis_texts(axes)
     legends = list(figure.legends)
     legends += [legend for axes in figure.axes if (legend := axes.get_legend()) is not None]
-    texts = []
-    for text in figure.findobj(Text):
-        if id(text) in hidden or not text.get_text().strip() or not _shown(text, legends):
-            continue
-        texts.append(text)
-    return [text for text in texts if _has_area(text, figure)]
+    return [
+        text
+        for text in figure.findobj(Text)
+        if id(text) not in hidden and text.get_text().strip() and _shown(text, legends)
+    ]
 
 
 def _hidden_axis_texts(axes: Axes) -> set[int]:
@@ -112,9 +110,3 @@ def _shown(text: Text, legends: list[Legend]) -> bool:
         not legend.get_visible() and (text in legend.get_texts() or text is legend.get_title())
         for legend in legends
     )
-
-
-def _has_area(text: Text, figure: Figure) -> bool:
-    renderer: RendererBase = figure.canvas.get_renderer()  # type: ignore[attr-defined]
-    box: Bbox = text.get_window_extent(renderer)
-    return box.width >= 1 and box.height >= 1
