@@ -20,6 +20,8 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from lab.plots.text_cache import TextCachingCanvasAgg
+
 #: Report figure size [inches] and resolution [dpi]: 800 × 500 px.
 REPORT_SIZE_IN = (8.0, 5.0)
 REPORT_DPI = 100
@@ -45,7 +47,7 @@ def new_figure(
         dpi=dpi * text_scale,
         layout="constrained",
     )
-    FigureCanvasAgg(figure)
+    TextCachingCanvasAgg(figure)  # each text rasterised once, then pasted (:mod:`.text_cache`)
     figure_state(figure)[_TEXT_SCALE] = text_scale
     return figure
 
@@ -124,7 +126,7 @@ def register_blitter(figure: Figure, blitter: Blitter | None) -> None:
 def _canvas(figure: Figure) -> FigureCanvasAgg:
     canvas = figure.canvas
     if not isinstance(canvas, FigureCanvasAgg):
-        canvas = FigureCanvasAgg(figure)
+        canvas = TextCachingCanvasAgg(figure)
     return canvas
 
 
