@@ -11,8 +11,12 @@ Agg places glyphs at sub-pixel offsets). The pixels are the same as without it
 (``tests/test_text_cache.py``); the colour comes from the graphics context of each draw, so one
 recording serves any colour.
 
-Measured on this machine (the lqr report's full draw, median of 8): 122 → 67 ms; pole
-placement 167 → 92 ms; computed torque 311 → 182 ms, all pixel-identical.
+It also answers ``Text._get_layout``'s question for a font's line metrics once per font and
+size (matplotlib otherwise finds the font and reads its tables for every text it lays out).
+
+Measured on this machine (a full draw of each report, plain Agg canvas / this one, median of 9,
+in one process): lqr 179 / 68 ms, pole placement 179 / 71, pid_terms 90 / 37, computed torque
+122 / 40, mrac 202 / 96; all pixel-identical.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+from matplotlib.font_manager import fontManager, get_font
 
 #: Recorded strings kept per renderer; past it the cache starts afresh (a report draws ~250
 #: strings a view, so this holds some twenty views' worth).
@@ -55,6 +60,20 @@ class TextCachingRendererAgg(RendererAgg):
     def __init__(self, width: float, height: float, dpi: float) -> None:
         super().__init__(width, height, dpi)
         self._texts: dict[Any, _GlyphImages | None] = {}
+        self._font_heights: dict[Any, tuple[float | None, float | None, float | None]] = {}
+
+    def _get_font_height_metrics(self, prop: Any) -> tuple[float | None, ...]:
+        """(ascent, descent, line gap) [px] of ``prop``'s font, once per font and size.
+
+        ``Text._get_layout`` asks a renderer for these first (matplotlib ≥ 3.10) and otherwise
+        finds the font and reads two of its tables on every layout of every text: ~15 % of a
+        full draw. The same numbers, worked out as it does (OS/2 table, else hhea).
+        """
+        key = tuple(prop.__dict__.items())
+        metrics = self._font_heights.get(key)
+        if metrics is None:
+            metrics = self._font_heights[key] = _font_height_metrics(prop, self.dpi)
+        return metrics
 
     def draw_text(  # type: ignore[override]
         self,
@@ -87,6 +106,20 @@ class TextCachingRendererAgg(RendererAgg):
             if len(self._texts) >= MAX_CACHED_TEXTS:
                 self._texts.clear()
             self._texts[key] = recorder.images
+
+
+def _font_height_metrics(prop: Any, dpi: float) -> tuple[float | None, float | None, float | None]:
+    font: Any = get_font(fontManager._find_fonts_by_props(prop))  # its tables are typed per name
+    for table_name, line_gap_key, ascent_key, descent_key in (
+        ("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+        ("hhea", "lineGap", "ascent", "descent"),
+    ):
+        table = font.get_sfnt_table(table_name)
+        if table is None:
+            continue
+        scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * dpi / 72
+        return table[ascent_key] * scale, -table[descent_key] * scale, table[line_gap_key] * scale
+    return None, None, None  # matplotlib then measures "lp" itself
 
 
 def _text_key(

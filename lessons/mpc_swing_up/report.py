@@ -105,8 +105,10 @@ def _solve_panel(axes: Axes, trace: Trace, solve: Any) -> None:
     axes.set_ylim(0.0, 1.15 * top)
     median = "n/a" if math.isnan(solve.median_ms) else f"{solve.median_ms:.1f}"
     axes.set_title(
-        f"solve time: median {median}, p99 {solve.p99_ms:.1f}, max {solve.max_ms:.1f} ms\n"
-        f"period {solve.period_ms:g} ms (dashed): {solve.overruns} solve(s) overran",
+        # Two lines of even length: the times are measured, so their digits vary with the
+        # machine's load; one line of all three passed the image's edge at the projector's scale.
+        f"solve time [ms]: median {median}, p99 {solve.p99_ms:.1f},\n"
+        f"max {solve.max_ms:.1f}; period {solve.period_ms:g} (dashed): {solve.overruns} overran",
         fontsize=8,
         loc="left",
     )
