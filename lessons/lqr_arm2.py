@@ -421,15 +421,25 @@ def _show_push(report: _Report, trace: Trace, push: PushResponse) -> Hashable:
     report.recovered.set_visible(math.isfinite(push.recovery_time_s))
     if math.isfinite(push.recovery_time_s):
         report.recovered.set_xdata([PUSH_TIME_S + push.recovery_time_s] * 2)
-    peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
-    title = f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, back in {push.recovery_time_s:.2f} s"
-    report.push_title.set_text(wrapped(title, report.panels.other_fits()))
+    report.push_title.set_text(wrapped(push_title(push), report.panels.other_fits()))
     axes = report.panels.other_axes
     times = time_view(trace.t_s[shown]) if measured else time_view(trace.t_s)
     deviations = rounded_view(np.append(deviation.ravel(), [-band, band]), pad_fraction=0.05)
     axes.set_xlim(*times)
     axes.set_ylim(*deviations)
     return times, deviations
+
+
+def push_title(push: PushResponse) -> str:
+    """The push panel's title: its peaks and recovery, or why there are none (never "nan")."""
+    if math.isnan(push.shoulder_peak_deviation_rad):
+        return "push: none in this run (push torque 0 N·m, or the run ended first)"
+    peaks = 1e3 * np.array([push.shoulder_peak_deviation_rad, push.elbow_peak_deviation_rad])
+    title = f"push: peaks {peaks[0]:.1f}, {peaks[1]:.1f} mrad, "
+    if math.isnan(push.recovery_time_s):
+        band_mrad = 1e3 * RECOVERY_BAND_RAD
+        return title + f"not back within ±{band_mrad:g} mrad by the run's end"
+    return title + f"back in {push.recovery_time_s:.2f} s"
 
 
 def draw_arm_report(figure: Figure, run: LessonRun[ArmParams, ArmMetrics]) -> None:

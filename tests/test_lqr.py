@@ -12,12 +12,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from typing import Any
 
 import mujoco
 import numpy as np
 import pytest
 import scipy.linalg
+from matplotlib.text import Text
 from scipy.optimize import brentq
 
 from lab.cli import main
@@ -480,3 +482,7 @@ def test_edge_parameters_within_range_measure_draw_and_give_valid_json(
     figure = new_figure()
     LESSONS[lesson_name].draw_report(figure, lesson_run)
     assert np.ptp(figure_to_rgb(figure)) > 0, f"{lesson_name} {changes}: a blank report"
+    shown = [text.get_text() for text in figure.findobj(Text) if text.get_visible()]
+    assert not [t for t in shown if re.search(r"\bnan\b", t, re.IGNORECASE)], (
+        f"{lesson_name} {changes}: what was not measured is said in words, never 'nan'"
+    )
