@@ -47,7 +47,6 @@ import scipy.linalg
 from lab.controllers.base import Command, Observation, Terms
 from lab.controllers.impedance import (
     CartesianImpedance,
-    external_force_from_sensor,
     low_pass_alpha,
     sensor_address,
 )
@@ -143,11 +142,24 @@ class AdmittanceController:
             if not (math.isfinite(value) and value >= 0):
                 raise LabError(f"{name} must be a finite value >= 0, got {value}")
         low_pass_alpha(dt_s, force_filter_hz)
-        self.task = TaskSpace(model, site)
+        self._task = TaskSpace(model, site)
         self._reference_task = TaskSpace(model, site)
-        self._axes = list(self.task.axes)
+        self._axes = list(self._task.axes)
         self._off_axes_list = [axis for axis in range(3) if axis not in self._axes]
         self._sensor_address, self._sensor_site = sensor_address(model, sensor)
+        # Each period needs only g(q) and the sensor's rotation at the measured q: evaluated on
+        # a data of its own (kept at rest: RNE gives g) of the TaskSpace's (nominal) model, with
+        # the MuJoCo calls TaskSpace.update makes less the Jacobian and the mass matrix.
+        self._model = self._task.model
+        self._data = mujoco.MjData(self._model)
+        self._qpos = self._data.qpos
+        sensor_site_id = int(self._model.site(self._sensor_site).id)
+        self._sensor_rotation = self._data.site_xmat[sensor_site_id].reshape(3, 3)  # a view
+        self._gravity = np.zeros(self._task.n_joints)
+        #: The measured (q, q̇) the TaskSpace has yet to be updated at.
+        self._task_pending: tuple[np.ndarray, np.ndarray] | None = None
+        #: The low-pass factor and the cutoff it is for (exp per period otherwise).
+        self._alpha, self._alpha_hz = low_pass_alpha(dt_s, force_filter_hz), force_filter_hz
         self.dt_s = dt_s
         self.impedance = impedance
         self.x_d_m = np.array(x_d_m, dtype=float)
@@ -161,8 +173,8 @@ class AdmittanceController:
         self.x_c_m = np.zeros(3)
         self.xd_c_m_s = np.zeros(3)
         self.measured_force_n = np.zeros(3)
-        self.q_ref_rad = np.zeros(self.task.n_joints)
-        self.qd_ref_rad_s = np.zeros(self.task.n_joints)
+        self.q_ref_rad = np.zeros(self._task.n_joints)
+        self.qd_ref_rad_s = np.zeros(self._task.n_joints)
         self._transition_for: CartesianImpedance | None = None
         self._phi, self._gamma = np.zeros((0, 2, 2)), np.zeros((0, 2))
         self._phi_floats: list[list[list[float]]] = []
@@ -183,6 +195,16 @@ class AdmittanceController:
         self._started = False
 
     @property
+    def task(self) -> TaskSpace:
+        """The :class:`TaskSpace` at the last measured state (J, M, g), brought there when read
+        (a period computes only g and the sensor's rotation), with the same MuJoCo calls."""
+        pending = self._task_pending
+        if pending is not None:
+            self._task_pending = None
+            self._task.update(*pending)
+        return self._task
+
+    @property
     def inner_kd_limit_nms_rad(self) -> float:
         """:func:`inner_damping_limit_nms_rad` at the last measured q [N·m·s/rad]: the inner
         K_d above which the joint loop chatters here (a slider can show it)."""
@@ -194,20 +216,28 @@ class AdmittanceController:
         return self.task.position_m.copy()
 
     def compute(self, observation: Observation) -> Command:
-        task, axes = self.task, self._axes
-        task.update(observation.q, observation.qd)
-        external = external_force_from_sensor(
-            task, observation.sensors, self._sensor_address, self._sensor_site
-        )
+        axes, model, data = self._axes, self._model, self._data
+        self._qpos[:] = observation.q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        # RNE at q̇ = 0 (this data's qvel stays zero), q̈ = 0: exactly g(q).
+        mujoco.mj_rne(model, data, 0, self._gravity)
+        self._task_pending = (observation.q.copy(), observation.qd.copy())
+        # As external_force_from_sensor: minus the reading, rotated to world (the same matmul).
+        address = self._sensor_address
+        external = -(self._sensor_rotation @ observation.sensors[address : address + 3])
         if not self._started:
+            task = self.task
             self.measured_force_n[:] = external
             self.q_ref_rad[:] = observation.q
             self.x_c_m[axes] = task.position_m[axes]
             self.xd_c_m_s[axes] = task.velocity_m_s[axes]
             self._started = True
         else:
-            alpha = low_pass_alpha(self.dt_s, self.force_filter_hz)
-            self.measured_force_n += alpha * (external - self.measured_force_n)
+            if self.force_filter_hz != self._alpha_hz:
+                self._alpha = low_pass_alpha(self.dt_s, self.force_filter_hz)
+                self._alpha_hz = self.force_filter_hz
+            self.measured_force_n += self._alpha * (external - self.measured_force_n)
         self._outer_step(self.measured_force_n[axes])
         self._inverse_kinematics()
         # The joint PD in plain floats (numpy's overhead on two joints exceeds the arithmetic).
@@ -215,7 +245,7 @@ class AdmittanceController:
         q_ref, qd_ref = self.q_ref_rad.tolist(), self.qd_ref_rad_s.tolist()
         p_term = [kp * (r - q) for r, q in zip(q_ref, observation.q.tolist(), strict=True)]
         d_term = [kd * (r - v) for r, v in zip(qd_ref, observation.qd.tolist(), strict=True)]
-        gravity = task.gravity_nm.tolist()
+        gravity = self._gravity.tolist()
         tau = [p + d + g for p, d, g in zip(p_term, d_term, gravity, strict=True)]
         return Command(np.array(tau), Terms(_TERMS, p_term + d_term + gravity, len(tau)))
 

@@ -176,9 +176,22 @@ class ImpedanceController:
     ) -> None:
         if not dt_s > 0:
             raise LabError(f"dt_s must be > 0 s, got {dt_s}")
-        self.task = TaskSpace(model, site)
-        self._axes = list(self.task.axes)
-        self._joint_damping = np.array(self.task.model.dof_damping)
+        self._task = TaskSpace(model, site)
+        self._axes = list(self._task.axes)
+        self._joint_damping = np.array(self._task.model.dof_damping)
+        # The plain law's own evaluation of x, J and g(q) on the TaskSpace's (nominal) model,
+        # on a data of its own kept at rest (qvel = 0, so RNE gives g): the mass matrix the
+        # TaskSpace also computes is not needed there (see _plain).
+        self._model = self._task.model
+        self._data = mujoco.MjData(self._model)
+        self._qpos = self._data.qpos
+        self._site_id = int(self._model.site(site).id)
+        self._site_position = self._data.site_xpos[self._site_id]
+        self._jacobian_full = np.zeros((3, self._task.n_joints))
+        self._gravity = np.zeros(self._task.n_joints)
+        self._velocity = np.zeros(3)
+        #: The measured (q, q̇) the TaskSpace has yet to be updated at (the plain law's path).
+        self._task_pending: tuple[np.ndarray, np.ndarray] | None = None
         self.dt_s = dt_s
         self.impedance = impedance
         self.x_d_m = np.array(x_d_m, dtype=float)
@@ -208,6 +221,20 @@ class ImpedanceController:
         self._filter_started = False
 
     @property
+    def task(self) -> TaskSpace:
+        """The :class:`TaskSpace` at the last measured state (J, M, Λ, g for plots and tests).
+
+        The plain law computes only what it needs each period (x, J, g: :meth:`_plain`); the
+        TaskSpace is brought to that state when read, with the same MuJoCo calls, so it holds
+        the very same numbers.
+        """
+        pending = self._task_pending
+        if pending is not None:
+            self._task_pending = None
+            self._task.update(*pending)
+        return self._task
+
+    @property
     def position_m(self) -> np.ndarray:
         """Tip position from the measured q [m], world (3,) (a copy)."""
         return self.task.position_m.copy()
@@ -218,12 +245,14 @@ class ImpedanceController:
         return self.task.velocity_m_s.copy()
 
     def compute(self, observation: Observation) -> Command:
-        task, axes, impedance = self.task, self._axes, self.impedance
+        axes, impedance = self._axes, self.impedance
         if len(impedance.stiffness_n_m) != len(axes):
             raise LabError(f"impedance needs {len(axes)} values per field, got {impedance}")
-        task.update(observation.q, observation.qd)
         if not self.inertia_shaping:
-            return self._plain()
+            return self._plain(observation)
+        self._task_pending = None
+        task = self._task
+        task.update(observation.q, observation.qd)
         stiffness = np.asarray(impedance.stiffness_n_m)
         damping = np.asarray(impedance.damping_n_s_m)
         error = self.x_d_m[axes] - task.position_m[axes]
@@ -232,21 +261,35 @@ class ImpedanceController:
             observation, stiffness * error, damping * error_rate, task.gravity_nm.copy()
         )
 
-    def _plain(self) -> Command:
+    def _plain(self, observation: Observation) -> Command:
         """τ = Jᵀ (K_d e + B_d ė) + g, in plain floats: on two task axes and two joints numpy's
-        per-call overhead is most of the cost, and this runs 1000×/s."""
-        task, impedance = self.task, self.impedance
-        position, velocity = task.position_m.tolist(), task.velocity_m_s.tolist()
+        per-call overhead is most of the cost, and this runs 1000×/s.
+
+        x, J and g come from the MuJoCo calls :meth:`TaskSpace.update` makes, less the mass
+        matrix (mj_crb, mj_fullM) and the TaskSpace's copies: 16 → 8 µs a period for arm2
+        (measured); ẋ = J q̇ is the same ``np.dot`` (a sum in floats would round differently).
+        """
+        model, data, impedance = self._model, self._data, self.impedance
+        self._qpos[:] = observation.q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_jacSite(model, data, self._jacobian_full, None, self._site_id)
+        # RNE at q̇ = 0 (this data's qvel stays zero), q̈ = 0: exactly g(q).
+        mujoco.mj_rne(model, data, 0, self._gravity)
+        np.dot(self._jacobian_full, observation.qd, out=self._velocity)
+        self._task_pending = (observation.q.copy(), observation.qd.copy())
+        position, velocity = self._site_position.tolist(), self._velocity.tolist()
         x_d, xd_d = self.x_d_m.tolist(), self.xd_d_m_s.tolist()
-        jacobian = task.jacobian.tolist()  # one row per task axis
-        gravity = task.gravity_nm.tolist()
+        jacobian_full = self._jacobian_full.tolist()  # one row per world axis
+        gravity = self._gravity.tolist()
         n = len(gravity)
         tau_k, tau_b, tau = [0.0] * n, [0.0] * n, [0.0] * n
         command = self.force_command_n
         command[:] = 0.0
-        for row, axis, k, b in zip(
-            jacobian, self._axes, impedance.stiffness_n_m, impedance.damping_n_s_m, strict=True
+        for axis, k, b in zip(
+            self._axes, impedance.stiffness_n_m, impedance.damping_n_s_m, strict=True
         ):
+            row = jacobian_full[axis]
             force_k = k * (x_d[axis] - position[axis])
             force_b = b * (xd_d[axis] - velocity[axis])
             force = force_k + force_b
@@ -268,7 +311,7 @@ class ImpedanceController:
         """The inertia-shaping law (module docstring), with the measured external force."""
         if not self._has_sensor:
             raise LabError("inertia shaping needs a wrist force sensor, which the model lacks")
-        task, axes = self.task, self._axes
+        task, axes = self._task, self._axes
         external = self._filtered_external_force(observation)[axes]
         inertia = task.task_inertia_kg
         shaping = inertia / np.asarray(self.impedance.mass_kg)  # Λ M_d⁻¹ (M_d diagonal)
@@ -299,7 +342,7 @@ class ImpedanceController:
 
     def _filtered_external_force(self, observation: Observation) -> np.ndarray:
         raw = external_force_from_sensor(
-            self.task, observation.sensors, self._sensor_address, self._sensor_site
+            self._task, observation.sensors, self._sensor_address, self._sensor_site
         )
         alpha = low_pass_alpha(self.dt_s, self.force_filter_hz)
         if not self._filter_started:

@@ -395,7 +395,8 @@ def measure_run(params: Params, result: SimulationResult) -> Metrics:
 def inner_kd_limit_at(model: mujoco.MjModel, q_rad: np.ndarray, dt_s: float) -> float:
     """The inner loop's K_D sampling limit 2/(h·λ_max(M⁻¹)) at ``q_rad`` [N·m·s/rad], with M
     from MuJoCo at that pose and h = ``dt_s`` the control period."""
-    data = mujoco.MjData(model)  # not a TaskSpace: that would copy the model on every run
+    # Not a TaskSpace (that would copy the model on every run) nor a new MjData (~1.3 ms).
+    data = sc.scratch_data(model)
     data.qpos[:] = q_rad
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)

@@ -19,6 +19,7 @@ the true wrist sensor), so the same numbers come out of a headless run and of th
 from __future__ import annotations
 
 import math
+import threading
 import weakref
 from dataclasses import dataclass
 
@@ -207,6 +208,28 @@ class ScenarioController:
 # -- kinematics of a trace ----------------------------------------------------------------------
 
 
+#: Per thread: id(model) → (the model, a data of it) for :func:`scratch_data`.
+_SCRATCH = threading.local()
+#: Models whose scratch data a thread keeps at most (each data holds arm2's ~14 MB arena).
+_SCRATCH_MODELS = 4
+
+
+def scratch_data(model: mujoco.MjModel) -> mujoco.MjData:
+    """A data of ``model`` to evaluate kinematics on, one per model and thread: allocating an
+    MjData of arm2 costs ~1.3 ms (measured), more than a run's measurements on it. Callers set
+    every input they read (qpos; qvel stays zero), so a result does not depend on the last use.
+    """
+    cache: dict[int, tuple[mujoco.MjModel, mujoco.MjData]] | None = getattr(_SCRATCH, "data", None)
+    if cache is None:
+        cache = _SCRATCH.data = {}
+    entry = cache.get(id(model))
+    if entry is None or entry[0] is not model:
+        if len(cache) >= _SCRATCH_MODELS:
+            cache.clear()
+        entry = cache[id(model)] = (model, mujoco.MjData(model))
+    return entry[1]
+
+
 @dataclass(frozen=True)
 class TipTrace:
     """The tip and the wrist sensor along a trace, world frame.
@@ -229,7 +252,7 @@ def tip_trace(model: mujoco.MjModel, trace: Trace) -> TipTrace:
     The loop only copies MuJoCo's results into (N, ...) arrays; the products J q̇ and R·reading
     are taken for all samples at once afterwards (per-sample numpy calls cost more than FK).
     """
-    data = mujoco.MjData(model)
+    data = scratch_data(model)
     site = int(model.site("ee").id)
     sensor_site = int(model.site("ee_sensor").id)
     address = int(model.sensor("ee_force").adr[0])
@@ -442,7 +465,7 @@ def commanded_force_x_n(
         return stiffness_n_m[0] * (targets[:, 0] - tip.position_m[:, 0]) + damping_n_s_m[0] * (
             rates[:, 0] - tip.velocity_m_s[:, 0]
         )
-    data = mujoco.MjData(model)
+    data = scratch_data(model)
     site = int(model.site("ee").id)
     commanded = np.zeros(len(t_s))
     for k in range(len(t_s)):
