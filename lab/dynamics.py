@@ -29,8 +29,9 @@ from lab.errors import LabError
 class RigidBodyDynamics:
     """M(q), C(q, q̇) q̇ and g(q) of a MuJoCo model, on a private copy and a private MjData.
 
-    The copy is taken at construction: what the model is changed to afterwards (a payload on
-    the simulated arm) is unknown here, as it is to a real robot's controller. Call
+    The copy is taken at construction (or handed over, ``copy_model=False``): what the model is
+    changed to afterwards (a payload on the simulated arm) is unknown here, as it is to a real
+    robot's controller. Call
     :meth:`update` with the joint state, then read the attributes: they are arrays that the next
     :meth:`update` overwrites (copy them to keep them).
 
@@ -53,13 +54,19 @@ class RigidBodyDynamics:
         n_joints: n.
     """
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+    def __init__(self, model: mujoco.MjModel, *, copy_model: bool = True) -> None:
+        """Args:
+        model: The arm (the controller's belief of it).
+        copy_model: False takes ``model`` itself as the private copy: for a model nobody
+            else holds or changes, e.g. a fresh :func:`believed_model` (a copy of the lab's
+            arms costs 2–4 ms: they carry 5 MB of textures).
+        """
         if model.nq != model.nv:
             raise LabError(
                 f"RigidBodyDynamics needs hinge/slide joints only (nq = nv), got nq = "
                 f"{model.nq}, nv = {model.nv}"
             )
-        self._model = copy.deepcopy(model)
+        self._model = copy.deepcopy(model) if copy_model else model
         self._data = mujoco.MjData(self._model)
         n = int(self._model.nv)
         self.n_joints = n
@@ -69,7 +76,8 @@ class RigidBodyDynamics:
         self.gravity_nm = np.zeros(n)
         self.bias_nm = np.zeros(n)
         self.velocity_terms_nm = np.zeros(n)
-        self.q_rad = np.zeros(n)
+        # The private qpos itself (update writes q there): one copy a period fewer.
+        self.q_rad = self._qpos
         self.qd_rad_s = np.zeros(n)
         self.update(np.zeros(n))
 
@@ -85,25 +93,26 @@ class RigidBodyDynamics:
             q_rad: Joint angles [rad], shape (n,).
             qd_rad_s: Joint velocities [rad/s], shape (n,), or None.
         """
-        model, data = self._model, self._data
-        self._qpos[:] = q_rad
-        self.q_rad[:] = q_rad
+        model, data, qvel = self._model, self._data, self._qvel
+        self._qpos[:] = q_rad  # self.q_rad is a view of it
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
         mujoco.mj_fullM(model, data, self.mass_matrix)
         # MuJoCo's RNE reads the body velocities (cvel, cdof_dot) that mj_comVel makes from
         # qvel: at q̇ = 0 and q̈ = 0 it is exactly g(q), at q̇ it is C(q, q̇) q̇ + g(q).
-        self._qvel[:] = 0.0
+        qvel.fill(0.0)  # ~3× cheaper than qvel[:] = 0.0
         mujoco.mj_comVel(model, data)
         mujoco.mj_rne(model, data, 0, self.gravity_nm)
         if qd_rad_s is None:
-            self.qd_rad_s[:] = 0.0
+            self.qd_rad_s.fill(0.0)
             self.bias_nm[:] = self.gravity_nm
-            self.velocity_terms_nm[:] = 0.0
+            self.velocity_terms_nm.fill(0.0)
             return
         self.qd_rad_s[:] = qd_rad_s
-        self._velocity_bias(self.qd_rad_s, self.bias_nm)
+        qvel[:] = qd_rad_s  # _velocity_bias, inlined: it runs 1000×/s
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_rne(model, data, 0, self.bias_nm)
         np.subtract(self.bias_nm, self.gravity_nm, out=self.velocity_terms_nm)
 
     def coriolis_nm(self, v_rad_s: np.ndarray) -> np.ndarray:

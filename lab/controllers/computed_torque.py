@@ -169,17 +169,14 @@ class _TrackingController:
     def reset(self) -> None:
         """Nothing to forget: the laws are static."""
 
-    def _errors(self, observation: Observation) -> tuple[np.ndarray, np.ndarray]:
-        """e = q_d − q [rad] and ė = q̇_d − q̇ [rad/s], each shape (n,)."""
-        return observation.q_ref - observation.q, observation.qd_ref - observation.qd
-
     def _command(self, terms: tuple[np.ndarray, ...], signals: dict[str, np.ndarray]) -> Command:
         """τ = the sum of ``terms`` (named by ``term_names``), kept as floats in :class:`Terms`."""
         tau = terms[0] + terms[1]  # a new array: the terms may be the dynamics' own buffers
+        floats = [*terms[0].tolist(), *terms[1].tolist()]
         for term in terms[2:]:
             tau += term
-        named = Terms(self.term_names, np.concatenate(terms).tolist(), self.n_joints)
-        return _new_command(Command, (tau, named, signals))
+            floats += term.tolist()  # ~3× cheaper than np.concatenate(terms).tolist() at n ≤ 7
+        return _new_command(Command, (tau, Terms(self.term_names, floats, self.n_joints), signals))
 
 
 class PdGravity(_TrackingController):
@@ -193,9 +190,10 @@ class PdGravity(_TrackingController):
     term_names: tuple[str, ...] = ("feedback", "gravity")
 
     def compute(self, observation: Observation) -> Command:
-        e, ed = self._errors(observation)
-        self.dynamics.update(observation.q)
-        feedback = self._kp * e + self._kd * ed
+        _, q, qd, q_ref, qd_ref, _ = observation
+        e = q_ref - q
+        self.dynamics.update(q)
+        feedback = self._kp * e + self._kd * (qd_ref - qd)
         return self._command((feedback, self.dynamics.gravity_nm), {"error": e})
 
 
@@ -212,16 +210,16 @@ class PdFeedforward(_TrackingController):
     term_names: tuple[str, ...] = ("feedback", "feedforward", "coriolis", "gravity")
 
     def compute(self, observation: Observation) -> Command:
-        e, ed = self._errors(observation)
+        t_s, q, qd, q_ref, qd_ref, _ = observation
+        e = q_ref - q
         dynamics = self.dynamics
-        dynamics.update(observation.q, observation.qd)
-        qdd_d = self.trajectory.acceleration_rad_s2(observation.t_s)
-        feedback = self._kp * e + self._kd * ed
+        dynamics.update(q, qd)
+        feedback = self._kp * e + self._kd * (qd_ref - qd)
         return self._command(
             (
                 feedback,
-                dynamics.mass_matrix @ qdd_d,
-                dynamics.coriolis_nm(observation.qd_ref),
+                dynamics.mass_matrix.dot(self.trajectory.acceleration_rad_s2(t_s)),
+                dynamics.coriolis_nm(qd_ref),
                 dynamics.gravity_nm,
             ),
             {"error": e},
@@ -243,15 +241,15 @@ class ComputedTorque(_TrackingController):
     term_names: tuple[str, ...] = ("feedforward", "feedback", "coriolis", "gravity")
 
     def compute(self, observation: Observation) -> Command:
-        e, ed = self._errors(observation)
+        t_s, q, qd, q_ref, qd_ref, _ = observation
+        e = q_ref - q
         dynamics = self.dynamics
-        dynamics.update(observation.q, observation.qd)
+        dynamics.update(q, qd)
         mass = dynamics.mass_matrix
-        qdd_d = self.trajectory.acceleration_rad_s2(observation.t_s)
         return self._command(
             (
-                mass @ qdd_d,
-                mass @ (self._kd * ed + self._kp * e),
+                mass.dot(self.trajectory.acceleration_rad_s2(t_s)),
+                mass.dot(self._kd * (qd_ref - qd) + self._kp * e),
                 dynamics.velocity_terms_nm,
                 dynamics.gravity_nm,
             ),
@@ -297,19 +295,19 @@ class RobustComputedTorque(ComputedTorque):
         self._robust = robust
 
     def compute(self, observation: Observation) -> Command:
-        e, ed = self._errors(observation)
+        t_s, q, qd, q_ref, qd_ref, _ = observation
+        e, ed = q_ref - q, qd_ref - qd
         dynamics = self.dynamics
-        dynamics.update(observation.q, observation.qd)
+        dynamics.update(q, qd)
         mass = dynamics.mass_matrix
-        qdd_d = self.trajectory.acceleration_rad_s2(observation.t_s)
         s = ed + self._lam * e
         # sat(s/φ) by two ufuncs: np.clip's Python wrapper costs several times more at n = 7.
         u_r = self._rho * np.minimum(np.maximum(s / self._phi, -1.0), 1.0)
         return self._command(
             (
-                mass @ qdd_d,
-                mass @ (self._kd * ed + self._kp * e),
-                mass @ u_r,
+                mass.dot(self.trajectory.acceleration_rad_s2(t_s)),
+                mass.dot(self._kd * ed + self._kp * e),
+                mass.dot(u_r),
                 dynamics.velocity_terms_nm,
                 dynamics.gravity_nm,
             ),

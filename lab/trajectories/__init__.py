@@ -31,10 +31,13 @@ Contents:
     :class:`JointSpline`: quintic Hermite through knots (t, q, q̇, q̈).
     :class:`TaskSpaceCircle`, :class:`TaskSpaceLine`: a site's circle or line, in joint space.
     :func:`resolve_task_path`: any task-space path (a :data:`TaskPath`) into a JointSpline.
+    :class:`SampledTrajectory`: any of them tabulated on a run's control instants (each has a
+        vectorised ``sample`` of many instants, the same floats as one instant at a time).
 """
 
 from lab.trajectories.quintic import Quintic, quintic_blend
 from lab.trajectories.resolve import TaskPath, resolve_task_path
+from lab.trajectories.sampled import SampledTrajectory, control_instants_s, sample
 from lab.trajectories.sines import Sines
 from lab.trajectories.spline import JointSpline
 from lab.trajectories.task_space import TaskSpaceCircle, TaskSpaceLine
@@ -42,10 +45,13 @@ from lab.trajectories.task_space import TaskSpaceCircle, TaskSpaceLine
 __all__ = [
     "JointSpline",
     "Quintic",
+    "SampledTrajectory",
     "Sines",
     "TaskPath",
     "TaskSpaceCircle",
     "TaskSpaceLine",
+    "control_instants_s",
     "quintic_blend",
     "resolve_task_path",
+    "sample",
 ]

@@ -68,6 +68,22 @@ class Quintic:
     def _tau(self, t_s: float) -> float:
         return (t_s - self.start_time_s) / self.duration_s
 
+    def sample(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, q̈) at each of ``times_s`` [rad, rad/s, rad/s²], each shape (N, n): the same
+        floats as the methods below at each instant (the blend is evaluated by
+        :func:`quintic_blend` itself: numpy's ``x ** 2`` is a multiplication, Python's a
+        ``pow``, and the two can differ in the last bit)."""
+        tau = (np.asarray(times_s, dtype=float) - self.start_time_s) / self.duration_s
+        moving = (tau > 0.0) & (tau < 1.0)
+        blend = np.array([quintic_blend(x)[:3] for x in tau[moving].tolist()]).reshape(-1, 3)
+        shape = (tau.size, self.start_rad.size)
+        q = np.where((tau >= 1.0)[:, None], self.end_rad, self.start_rad) * np.ones(shape)
+        qd, qdd = np.zeros(shape), np.zeros(shape)
+        q[moving] = self.start_rad + self._delta * blend[:, :1]
+        qd[moving] = self._delta * (blend[:, 1:2] / self.duration_s)
+        qdd[moving] = self._delta * (blend[:, 2:3] / self.duration_s**2)
+        return q, qd, qdd
+
     def position_rad(self, t_s: float) -> np.ndarray:
         """q(t) [rad], shape (n,)."""
         tau = self._tau(t_s)

@@ -73,3 +73,15 @@ class Sines:
     def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
         """q̈(t) = −Σ_k (2π f_k)² a_jk sin(2π f_k t + φ_jk) [rad/s²], shape (n,)."""
         return (self._rates[1] * np.sin(self._angles(t_s))).sum(axis=1)
+
+    def sample(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, q̈) at each of ``times_s`` [rad, rad/s, rad/s²], each shape (N, n): the
+        methods above with one more (leading) axis, element for element the same operations."""
+        t = np.asarray(times_s, dtype=float)
+        angles = (self._omega * t[:, None])[:, None, :] + self._phases  # (N, n, K)
+        sines, cosines = np.sin(angles), np.cos(angles)
+        return (
+            self.centre_rad + (self.amplitudes_rad * sines).sum(axis=2),
+            (self._rates[0] * cosines).sum(axis=2),
+            (self._rates[1] * sines).sum(axis=2),
+        )

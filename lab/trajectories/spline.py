@@ -69,6 +69,7 @@ class JointSpline:
         self._n = n
         self._times = times.tolist()
         self._h = h[:, 0].tolist()
+        self._h_array = h[:, 0]
         self.times_s, self.q_rad, self.qd_rad_s, self.qdd_rad_s2 = times, q, qd, qdd
         self._first, self._last = q[0], q[-1]
         self._zero = np.zeros(q.shape[1])
@@ -120,6 +121,24 @@ class JointSpline:
             state = (row[:n], row[n : 2 * n], row[2 * n :])
         self._state_t, self._state = t_s, state
         return state
+
+    def sample(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, q̈) at each of ``times_s`` [rad, rad/s, rad/s²], each shape (N, n): the same
+        floats as :meth:`state_at` at each instant (the same interval, the same s and powers of
+        it, and the same vector-matrix product per instant, batched)."""
+        t = np.asarray(times_s, dtype=float)
+        n, knots, h = self._n, self.times_s, self._h_array
+        out = np.zeros((t.size, 3 * n))
+        out[t < knots[0], :n] = self._first
+        out[t > knots[-1], :n] = self._last
+        inside = np.flatnonzero((t >= knots[0]) & (t <= knots[-1]))
+        k = np.minimum(np.searchsorted(knots, t[inside], side="right") - 1, len(h) - 1)
+        s = (t[inside] - knots[k]) / h[k]
+        s2 = s * s
+        s3 = s2 * s
+        powers = np.stack((np.ones_like(s), s, s2, s3, s2 * s2, s3 * s2), axis=1)
+        out[inside] = (powers[:, None, :] @ self._combined[k])[:, 0, :]
+        return out[:, :n], out[:, n : 2 * n], out[:, 2 * n :]
 
     def position_rad(self, t_s: float) -> np.ndarray:
         """q(t) [rad], shape (n,)."""

@@ -92,7 +92,7 @@ from lessons.computed_torque.arms import (
     run_duration_s,
 )
 from lessons.computed_torque.challenges import CHALLENGES, THRESHOLDS
-from lessons.computed_torque.controllers import desired_path, pd_torque_gains
+from lessons.computed_torque.controllers import desired_path, home_inertia, pd_torque_gains
 from lessons.computed_torque.live import payload_actions, payload_marker, scope_of
 from lessons.computed_torque.model import (
     CONTROLLERS,
@@ -139,7 +139,7 @@ def measure(
 ) -> Metrics:
     """This run's tracking and error step; with ``compare_on_sim`` every law's tracking."""
     arm = arm_of(params)
-    pd_gains = pd_torque_gains(arm, _believed(arm, params.mass_error_pct), params)
+    pd_gains = pd_torque_gains(arm, _home_inertia(arm, params.mass_error_pct), params)
     comparison = compare(arm, params, result, progress) if params.compare_on_sim else {}
     return Metrics(
         step=error_step(arm, params, result),
@@ -149,9 +149,15 @@ def measure(
     )
 
 
+def _home_inertia(arm: Arm, mass_error_pct: float) -> np.ndarray:
+    """The believed M̂_jj(home) of the PD laws' gains (a copy of the cached values)."""
+    return np.array(_home_inertia_values(arm, mass_error_pct))
+
+
 @functools.lru_cache(maxsize=8)
-def _believed(arm: Arm, mass_error_pct: float) -> mujoco.MjModel:
-    return believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
+def _home_inertia_values(arm: Arm, mass_error_pct: float) -> tuple[float, ...]:
+    believed = believed_model(arm_model(arm.model_file), mass_error_pct=mass_error_pct)
+    return tuple(home_inertia(arm, believed).tolist())
 
 
 # -- the arm's functions: each reads the arm from the parameters ------------------------------------

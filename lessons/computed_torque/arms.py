@@ -19,7 +19,7 @@ from lab.errors import LabError
 from lab.lesson import ScenePath
 from lab.sim.assets import load_model
 from lab.sim.reference import Reference
-from lab.trajectories import Quintic, Sines, TaskSpaceCircle
+from lab.trajectories import Quintic, SampledTrajectory, Sines, TaskSpaceCircle, control_instants_s
 
 #: The trajectories a student picks from.
 TRAJECTORIES = ("quintic", "sines", "circle")
@@ -138,10 +138,12 @@ def tool_position_m(model: mujoco.MjModel, q_rad: np.ndarray, site: str = "ee") 
     site_id = int(model.site(site).id)
     rows = np.atleast_2d(q_rad)
     out = np.zeros((len(rows), 3))
+    # Views cached out of the loop (an MjData attribute costs ~1 µs; a run has ~4000 rows).
+    qpos, tool, kinematics = data.qpos, data.site_xpos[site_id], mujoco.mj_kinematics
     for k, q in enumerate(rows):
-        data.qpos[:] = q
-        mujoco.mj_kinematics(model, data)
-        out[k] = data.site_xpos[site_id]
+        qpos[:] = q
+        kinematics(model, data)
+        out[k] = tool
     return out
 
 
@@ -221,6 +223,33 @@ def run_duration_for(arm: Arm, trajectory: str, speed: float) -> float:
     if not math.isfinite(end):
         end = motion_end_s(arm, "circle", speed)
     return end + REST_AFTER_MOTION_S
+
+
+@functools.lru_cache(maxsize=8)
+def sampled_trajectory(
+    arm: Arm, kind: str, speed: float, timestep_s: float, substeps: int
+) -> SampledTrajectory:
+    """The trajectory ``kind`` at ``speed`` from t = 0, tabulated on the control instants of a
+    headless run (``run_duration_for`` long, physics steps of ``timestep_s``, ``substeps`` a
+    period). Cached: every run on it (a Kp, a mass error, a law changed; the comparison's four
+    laws) reads the same q_d, q̇_d, q̈_d; the table holds exactly the trajectory's own values.
+    Building it takes a few ms (vectorised); reading it saves ~5–8 µs a period on the circle."""
+    periods = int(round(run_duration_for(arm, kind, speed) / (timestep_s * substeps))) + 1
+    reference = trajectory(arm, kind, speed, 0.0)
+    return SampledTrajectory(reference, control_instants_s(timestep_s, substeps, periods))
+
+
+@functools.lru_cache(maxsize=8)
+def sampled_tool_position_m(
+    arm: Arm, kind: str, speed: float, timestep_s: float, substeps: int
+) -> np.ndarray:
+    """The tool point of :func:`sampled_trajectory` ``(...)``'s q_d at each of its instants
+    (forward kinematics, as :func:`tool_position_m`) [m], shape (N, 3), read-only: the desired
+    tool path every run on that trajectory is measured against (~2 µs a row to compute)."""
+    table = sampled_trajectory(arm, kind, speed, timestep_s, substeps)
+    tool = tool_position_m(arm_model(arm.model_file), table.q_rad)
+    tool.flags.writeable = False
+    return tool
 
 
 #: Points on the drawn desired path of the tool (a closed polyline).

@@ -33,6 +33,8 @@ from lessons.computed_torque.arms import (
     arm_model,
     arm_named,
     motion_end_s,
+    sampled_tool_position_m,
+    sampled_trajectory,
     tool_position_m,
 )
 
@@ -311,6 +313,27 @@ def limits_nm(arm: Arm, params: Params) -> np.ndarray:
     return np.asarray(params.torque_limit_scale * rating)
 
 
+def desired_tool_m(arm: Arm, params: Params, trace: Trace, window: np.ndarray) -> np.ndarray:
+    """The tool point of the trace's q_ref [m], shape (count of ``window``, 3): read from the
+    trajectory's cached :func:`sampled_tool_position_m` when the trace ran on its table (its
+    instants and q_ref are the table's, checked: then the forward kinematics is of the same
+    angles), else computed."""
+    model = arm_model(arm.model_file)
+    count = len(trace)
+    if count >= 2:
+        timestep = float(model.opt.timestep)
+        substeps = max(1, round(float(trace.t_s[1]) / timestep))
+        key = (arm, params.trajectory, params.speed, timestep, substeps)
+        table = sampled_trajectory(*key)
+        if (
+            count <= len(table.times_s)
+            and np.array_equal(trace.t_s, table.times_s[:count])
+            and np.array_equal(trace.q_ref, table.q_rad[:count])
+        ):
+            return sampled_tool_position_m(*key)[:count][window]
+    return tool_position_m(model, trace.q_ref[window])
+
+
 def tracking(arm: Arm, params: Params, result: SimulationResult) -> Tracking:
     """The tracking metrics of one run (NaN if it diverged or is too short)."""
     trace = result.trace
@@ -320,7 +343,7 @@ def tracking(arm: Arm, params: Params, result: SimulationResult) -> Tracking:
     error = (trace.q_ref - trace.q)[window]
     tau = trace.tau[window]
     model = arm_model(arm.model_file)
-    tool = tool_position_m(model, trace.q[window]) - tool_position_m(model, trace.q_ref[window])
+    tool = tool_position_m(model, trace.q[window]) - desired_tool_m(arm, params, trace, window)
     dt = float(trace.t_s[1] - trace.t_s[0])
     at_limit = np.any(np.abs(trace.tau_command) >= limits_nm(arm, params) - 1e-9, axis=1)
     return Tracking(
