@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -109,11 +110,15 @@ __all__ = ["ARM2_LESSON", "ARM7_LESSON", "Arm7Params", "Metrics", "Params", "Tra
 
 
 def compare(
-    arm: Arm, params: Params, result: SimulationResult, progress: ProgressCallback | None = None
+    arm: Arm,
+    params: Params,
+    result: SimulationResult,
+    progress: ProgressCallback | None = None,
+    own: Tracking | None = None,
 ) -> dict[str, Tracking]:
-    """Every law's tracking on the same trajectory and plant (the run given is the chosen law's;
-    the three others run until the motion ends or as long as it did)."""
-    model = arm_model(arm.model_file)
+    """Every law's tracking on the same trajectory and plant (the run given is the chosen law's,
+    ``own`` its tracking if already measured; the three others run until the motion ends or as
+    long as it did)."""
     trace = result.trace
     ran_s = float(trace.t_s[-1]) + 0.001 if len(trace) else 0.0
     duration = min(motion_end_s(arm, params.trajectory, params.speed) + 0.01, ran_s)
@@ -121,17 +126,46 @@ def compare(
     others = [law for law in CONTROLLERS if law != params.controller]
     for law in CONTROLLERS:
         if law == params.controller:
-            compared[law] = tracking(arm, params, result)
+            compared[law] = own if own is not None else tracking(arm, params, result)
             continue
-        varied = dataclasses.replace(params, controller=law, compare_on_sim=False)
         if duration > 0:
-            run = controllers.build_simulation(arm, model, varied).run(duration)
-            compared[law] = tracking(arm, varied, run)
+            compared[law] = _law_tracking(comparison_params(params, law), duration)
         else:
             compared[law] = Tracking.not_measured()
         if progress is not None:
             progress((others.index(law) + 1) / len(others))
     return compared
+
+
+#: The robust term's parameters: only the robust law reads them.
+_ROBUST_FIELDS = ("rho", "lambda_", "boundary_layer")
+
+
+def comparison_params(params: Params, law: str) -> Params:
+    """The parameters of ``law``'s run in the comparison, with every field that run does not
+    read set to its default: the robust term's for the three other laws, Kd while critically
+    damped, the scope joint (read by the report and the step metrics only) and the toggle
+    itself. Two parameter sets with the same comparison parameters give the same run."""
+    defaults = type(params)()
+    unread: dict[str, Any] = {"scope_joint": defaults.scope_joint, "compare_on_sim": False}
+    if law != "robust":
+        unread.update({name: getattr(defaults, name) for name in _ROBUST_FIELDS})
+    if params.critically_damped:
+        unread["kd"] = defaults.kd
+    return dataclasses.replace(params, controller=law, **unread)
+
+
+@functools.lru_cache(maxsize=64)
+def _law_tracking(params: Params, duration_s: float) -> Tracking:
+    """One law's tracking in the comparison (``params`` from :func:`comparison_params`).
+
+    Cached by what the run reads, so that a slider only that law does not read re-runs nothing
+    (ρ, Λ and φ move the robust law alone; a change of the chosen law re-runs none of the
+    others): never by a value the run depends on. The run is deterministic (seeded noise), so a
+    cached Tracking is the one a new run would measure."""
+    arm = arm_of(params)
+    run = controllers.build_simulation(arm, arm_model(arm.model_file), params).run(duration_s)
+    return tracking(arm, params, run)
 
 
 def measure(
@@ -140,10 +174,11 @@ def measure(
     """This run's tracking and error step; with ``compare_on_sim`` every law's tracking."""
     arm = arm_of(params)
     pd_gains = pd_torque_gains(arm, _home_inertia(arm, params.mass_error_pct), params)
-    comparison = compare(arm, params, result, progress) if params.compare_on_sim else {}
+    own = tracking(arm, params, result)
+    comparison = compare(arm, params, result, progress, own) if params.compare_on_sim else {}
     return Metrics(
         step=error_step(arm, params, result),
-        tracking=tracking(arm, params, result),
+        tracking=own,
         pd_kp_nm_rad=tuple(np.atleast_1d(pd_gains.kp).tolist()),
         comparison=comparison,
     )

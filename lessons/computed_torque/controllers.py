@@ -135,17 +135,19 @@ def build_simulation(arm: Arm, model: mujoco.MjModel, params: Params) -> Simulat
     controller = make_controller(arm, model, params, reference, dt_s)
     start = reference.position_rad(0.0) - params.initial_error_rad
     simulation = Simulation(model, controller, reference, config, initial_q_rad=start)
-    set_plant(simulation, params)
+    set_plant(simulation, params, fresh=True)
     return simulation
 
 
-def set_plant(simulation: Simulation, params: Params) -> None:
+def set_plant(simulation: Simulation, params: Params, fresh: bool = False) -> None:
     """The plant's payload and joint damping, on the simulation's own model: its
-    ``nominal_model``, which the controller's believed model is made from, keeps neither."""
+    ``nominal_model``, which the controller's believed model is made from, keeps neither.
+    ``fresh``: the simulation was just built, its model a copy of the nominal one."""
     nominal = simulation.nominal_model
-    # No payload: the nominal inertias themselves (with_payload would copy the model for them).
-    loaded = with_payload(nominal, params.payload_kg) if params.payload_kg else nominal
-    simulation.set_plant_inertia(loaded)
+    if params.payload_kg or not fresh:  # a fresh plant already has the nominal inertias
+        # No payload: the nominal inertias themselves (with_payload would copy the model).
+        loaded = with_payload(nominal, params.payload_kg) if params.payload_kg else nominal
+        simulation.set_plant_inertia(loaded)
     simulation.model.dof_damping[:] = nominal.dof_damping if params.plant_damping else 0.0
 
 
