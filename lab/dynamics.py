@@ -79,6 +79,7 @@ class RigidBodyDynamics:
         # The private qpos itself (update writes q there): one copy a period fewer.
         self.q_rad = self._qpos
         self.qd_rad_s = np.zeros(n)
+        self._plus, self._minus = np.zeros(n), np.zeros(n)
         self.update(np.zeros(n))
 
     @property
@@ -128,7 +129,7 @@ class RigidBodyDynamics:
         Args:
             v_rad_s: The velocity C multiplies [rad/s], shape (n,), e.g. q̇_d.
         """
-        plus, minus = np.zeros(self.n_joints), np.zeros(self.n_joints)
+        plus, minus = self._plus, self._minus  # scratch buffers: PD+ calls this 1000×/s
         qd = self.qd_rad_s
         self._velocity_bias(qd + v_rad_s, plus)
         self._velocity_bias(qd - v_rad_s, minus)
