@@ -235,7 +235,10 @@ class ComputedTorque(_TrackingController):
 
     Cost on arm7: ~21 µs a call (best of 30 runs, a constant reference), ~3.6× one raw
     ``mj_step`` of arm7 measured in the same run; the dynamics update is ~8 µs of it, the rest is
-    numpy on 7-vectors and the terms.
+    numpy on 7-vectors and the terms. ``ndarray.dot`` instead of ``@`` (half the call overhead at
+    n ≤ 7, the same BLAS product: bit-identical) and the terms' floats joined as lists instead of
+    ``np.concatenate(...).tolist()`` took ~20 % off (arm2, best of 40 interleaved runs on the
+    loaded 2-core machine: 17.0 → 13.6 µs, the dynamics update 6.5 → 5.8 µs of it).
     """
 
     term_names: tuple[str, ...] = ("feedforward", "feedback", "coriolis", "gravity")
