@@ -3,6 +3,8 @@ on the real joint."""
 
 from __future__ import annotations
 
+import math
+
 import control
 import numpy as np
 import pytest
@@ -92,3 +94,58 @@ def test_the_command_is_its_terms_and_the_projection_clips_into_the_box() -> Non
     assert np.allclose(command.terms["gravity"], 5.0 * np.sin(q))
     assert np.all(np.abs(np.array(controller.gains) - gains) <= 0.01 + 1e-12), "clipped to the box"
     assert np.any(np.abs(np.array(controller.gains) - gains) > 0.009), "and it did move"
+
+
+class _GenericMrac(Mrac):
+    """The law as the module's docstring writes it, generically (zips over φ and k̂, one helper
+    per stage, numpy to read the observation): what the written-out :meth:`Mrac.compute` must
+    reproduce float for float."""
+
+    def compute(self, observation):  # type: ignore[no-untyped-def]
+        from lab.controllers.base import Command, Terms
+
+        q, qd, r = float(observation.q[0]), float(observation.qd[0]), float(observation.q_ref[0])
+        regressor = (q, qd, r, math.sin(q))
+        gains = list(self.gains)
+        terms = [gains[0] * q + gains[1] * qd, gains[2] * r, gains[3] * regressor[3]]
+        signals = {"q_model": self.q_model, "qd_model": self.qd_model, "gains": gains}
+        s = self.P[1, 0].item() * (q - self.q_model) + self.P[1, 1].item() * (qd - self.qd_model)
+        step = self.gamma * self.dt_s
+        self.gains = self._projected(
+            [k - step * (phi * s + self.sigma * k) for k, phi in zip(gains, regressor, strict=True)]
+        )
+        (a11, a12), (a21, a22) = self.model.discrete(self.dt_s)[0].tolist()
+        b1, b2 = self.model.discrete(self.dt_s)[1].tolist()
+        q_m, qd_m = self.q_model, self.qd_model
+        self.q_model, self.qd_model = (
+            a11 * q_m + a12 * qd_m + b1 * r,
+            a21 * q_m + a22 * qd_m + b2 * r,
+        )
+        return Command(
+            np.array([sum(terms)]), Terms(("state", "reference", "gravity"), terms, 1), signals
+        )
+
+
+@pytest.mark.parametrize(
+    ("sigma", "projected", "noise_std_rad"),
+    [(0.0, False, 0.0), (2e-4, False, 0.01), (0.0, True, 0.01), (1e-3, True, 0.0)],
+)
+def test_the_written_out_law_gives_the_generic_laws_floats_exactly(
+    sigma: float, projected: bool, noise_std_rad: float
+) -> None:
+    from lab.sim.simulation import SimulationConfig
+
+    plant = JointParameters(0.13, 0.0, 2.5)
+    gains = matching_gains(plant, MODEL)
+    bounds = (gains - np.abs(gains) * 0.5, gains + np.abs(gains) * 0.5) if projected else None
+    traces = []
+    for law in (Mrac, _GenericMrac):
+        controller = law(MODEL, gains, 1e3, 0.001, sigma=sigma, bounds=bounds)
+        config = SimulationConfig(noise_std_rad=noise_std_rad)
+        simulation = Simulation(joint_model(), controller, reference_signal("steps"), config)
+        traces.append(simulation.run(3.0).trace)
+    fast, generic = traces
+    for name in ("gains", "q_model", "qd_model"):
+        assert np.array_equal(fast.signals[name], generic.signals[name]), f"{name} differs"
+    assert np.array_equal(fast.tau, generic.tau) and np.array_equal(fast.q, generic.q)
+    assert not np.allclose(fast.signals["gains"][-1], gains), "the gains did adapt"

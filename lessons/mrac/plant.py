@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -56,26 +56,45 @@ def true_joint(model: mujoco.MjModel, payload_kg: float = 0.0) -> JointParameter
     )
 
 
+def _read_only(values: list[float]) -> np.ndarray:
+    array = np.array(values)
+    array.flags.writeable = False
+    return array
+
+
+#: r's velocity and acceleration between the steps (read-only: handed out on every call).
+_ZERO = _read_only([0.0])
+
+
 @dataclass(frozen=True)
 class StepSequence:
     """r(t): 0 rad, then each level of :data:`STEP_SEQUENCE` from its time on, repeated every
-    ``period_s`` (one joint)."""
+    ``period_s`` (one joint). The arrays it returns are read-only and shared between calls."""
 
     steps: tuple[tuple[float, float], ...] = STEP_SEQUENCE
     period_s: float = STEP_PERIOD_S
+    #: (time [s], level as a read-only array of one) per step, built once: r(t) is asked for
+    #: 1000×/s and a fresh np.array per call was a third of its 1.2 µs.
+    _levels: tuple[tuple[float, np.ndarray], ...] = field(
+        init=False, repr=False, compare=False, default=()
+    )
+
+    def __post_init__(self) -> None:
+        levels = tuple((time_s, _read_only([value])) for time_s, value in self.steps)
+        object.__setattr__(self, "_levels", levels)
 
     def position_rad(self, t_s: float) -> np.ndarray:
-        level, phase = 0.0, t_s % self.period_s
-        for time_s, value in self.steps:
+        level, phase = _ZERO, t_s % self.period_s
+        for time_s, value in self._levels:
             if phase >= time_s:
                 level = value
-        return np.array([level])
+        return level
 
     def velocity_rad_s(self, t_s: float) -> np.ndarray:
-        return np.zeros(1)
+        return _ZERO
 
     def acceleration_rad_s2(self, t_s: float) -> np.ndarray:
-        return np.zeros(1)
+        return _ZERO
 
 
 @dataclass(frozen=True)
