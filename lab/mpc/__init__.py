@@ -21,7 +21,14 @@ reference against the estimated disturbance d (:mod:`lab.mpc.offset_free`).
 """
 
 from lab.mpc.offset_free import DisturbanceEstimator, SteadyStateTarget
-from lab.mpc.problem import MpcProblem, QpMatrices, QpVectors, build_qp, qp_vectors
+from lab.mpc.problem import (
+    MpcProblem,
+    QpMatrices,
+    QpVectors,
+    QpVectorsBuilder,
+    build_qp,
+    qp_vectors,
+)
 from lab.mpc.solver import MpcSolution, OsqpMpc
 
 __all__ = [
@@ -31,6 +38,7 @@ __all__ = [
     "OsqpMpc",
     "QpMatrices",
     "QpVectors",
+    "QpVectorsBuilder",
     "SteadyStateTarget",
     "build_qp",
     "qp_vectors",

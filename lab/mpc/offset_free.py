@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 from numpy.typing import ArrayLike, NDArray
 
 from lab.mpc.problem import MpcError
@@ -88,10 +89,21 @@ class SteadyStateTarget:
         system = np.block([[A_ - np.eye(nx), B_], [C_, np.zeros((nu, nu))]])
         if np.linalg.matrix_rank(system) < nx + nu:
             raise MpcError("no steady state holds every reference: the plant has a zero at z = 1")
-        self._lu = scipy.linalg.lu_factor(system)
+        self._lu, self._pivots = scipy.linalg.lu_factor(system)
+        # LAPACK's getrs, the routine scipy.linalg.lu_solve calls, called directly: the same
+        # floats, without lu_solve's ~110 µs of batching and checking around a 1 µs solve (it
+        # runs at every MPC instant).
+        (self._getrs,) = scipy.linalg.lapack.get_lapack_funcs(("getrs",), (self._lu,))
 
     def solve(self, r: ArrayLike, disturbance: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """``(x_s, u_s)`` for the reference r (deviation) and the disturbance d."""
+        """``(x_s, u_s)`` for the reference r (deviation) and the disturbance d.
+
+        Raises:
+            ValueError: If r or d holds NaN or infinity (as ``scipy.linalg.lu_solve`` does).
+        """
         right = np.concatenate([-self._B @ np.asarray(disturbance, dtype=float), np.asarray(r)])
-        solution = scipy.linalg.lu_solve(self._lu, right)
+        right = np.asarray_chkfinite(right, dtype=float)
+        solution, info = self._getrs(self._lu, self._pivots, right)
+        if info != 0:  # pragma: no cover - only a malformed call reaches this
+            raise ValueError(f"LAPACK getrs: illegal value in argument {-info}")
         return solution[: self._nx], solution[self._nx :]

@@ -152,41 +152,94 @@ class QpVectors(NamedTuple):
     upper: FloatArray
 
 
+#: One sparse matrix's entries: (rows, columns, values).
+_Entries = tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]
+
+
+def _nonzeros(M: FloatArray, row0: int = 0, col0: int = 0) -> _Entries:
+    rows, cols = np.nonzero(M)
+    return row0 + rows, col0 + cols, M[rows, cols]
+
+
+def _banded(
+    M: FloatArray, count: int, row0: int, col0: int, row_step: int, col_step: int
+) -> _Entries:
+    """M's nonzeros ``count`` times, the k-th copy at (row0 + k·row_step, col0 + k·col_step)."""
+    rows, cols, values = _nonzeros(M)
+    k = np.arange(count)[:, None]
+    return (
+        (row0 + row_step * k + rows).ravel(),
+        (col0 + col_step * k + cols).ravel(),
+        np.tile(values, count),
+    )
+
+
+def _diagonal(count: int, row0: int, col0: int, value: float) -> _Entries:
+    k = np.arange(count)
+    return row0 + k, col0 + k, np.full(count, value)
+
+
+def _csc(entries: list[_Entries], shape: tuple[int, int]) -> sparse.csc_matrix:
+    rows, cols, values = (np.concatenate(part) for part in zip(*entries, strict=True))
+    return sparse.csc_matrix((values, (rows, cols)), shape=shape)
+
+
 def build_qp(problem: MpcProblem) -> QpMatrices:
-    """The Hessian and the constraint matrix of ``problem`` (see the module docstring)."""
+    """The Hessian and the constraint matrix of ``problem`` (see the module docstring).
+
+    Both are built from their entries directly and hold no explicit zeros: OSQP treats a stored
+    zero as a structural nonzero, and the kron/block_diag form it was first written in stored
+    the whole upper triangle of the N × N slack block (1830 entries at N = 60 for 60 values),
+    which doubled OSQP's factorisation and solve times. tests/test_mpc.py pins these matrices
+    to that form's values.
+    """
     N, nx, nu = problem.horizon_steps, problem.n_states, problem.n_inputs
-    nb = len(problem.bounded_states)
-    slack_weight = problem.slack_quadratic_penalty * np.eye(problem.n_slacks)
-    H = 2.0 * sparse.block_diag(
-        [sparse.kron(sparse.eye(N), problem.Q), problem.P]
-        + [sparse.kron(sparse.eye(N), problem.R), slack_weight],
-        format="csc",
+    states = np.asarray(problem.bounded_states, dtype=np.intp)
+    nb = states.size
+    n_x, n_u, n_s = (N + 1) * nx, N * nu, N * nb
+    u0, s0 = n_x, n_x + n_u  # the first input's and the first slack's column
+    n_z = problem.n_variables
+    # ½ zᵀ H z: blockdiag(Q, …, Q, P, R, …, R, ρ₂ I), times 2, upper triangle (as OSQP takes it).
+    rows, cols, values = (
+        np.concatenate(part)
+        for part in zip(
+            _banded(problem.Q, N, 0, 0, nx, nx),
+            _nonzeros(problem.P, N * nx, N * nx),
+            _banded(problem.R, N, u0, u0, nu, nu),
+            _diagonal(n_s, s0, s0, problem.slack_quadratic_penalty),
+            strict=True,
+        )
     )
-    # Dynamics: x_0 = x̂; A x_k + B u_k − x_{k+1} = −B d.
-    shift = sparse.eye(N + 1, k=-1)
-    dynamics_x = sparse.kron(shift, problem.A) - sparse.eye((N + 1) * nx)
-    dynamics_x = sparse.lil_matrix(dynamics_x)
-    dynamics_x[:nx, :nx] = np.eye(nx)
-    input_rows = sparse.vstack([sparse.csc_matrix((1, N)), sparse.eye(N)])
-    dynamics_u = sparse.kron(input_rows, problem.B)
-    blocks = [[dynamics_x, dynamics_u, None]]
-    blocks.append([None, sparse.eye(N * nu), None])
+    upper = rows <= cols
+    H = sparse.csc_matrix((2.0 * values[upper], (rows[upper], cols[upper])), shape=(n_z, n_z))
+    # 1. Dynamics: x_0 = x̂; A x_k + B u_k − x_{k+1} = −B d.
+    entries = [
+        _diagonal(nx, 0, 0, 1.0),
+        _diagonal(N * nx, nx, nx, -1.0),
+        _banded(problem.A, N, nx, 0, nx, nx),
+        _banded(problem.B, N, nx, u0, nx, nu),
+    ]
+    row = n_x
+    # 2. Torque bounds.
+    entries.append(_diagonal(n_u, row, u0, 1.0))
+    row += n_u
+    # 3. Torque-rate bounds: u_k − u_{k−1} (u_{−1} is in the bounds).
     if problem.rate_max is not None:
-        difference = sparse.eye(N) - sparse.eye(N, k=-1)
-        blocks.append([None, sparse.kron(difference, sparse.eye(nu)), None])
-    pick = sparse.csc_matrix(
-        (np.ones(nb), (np.arange(nb), np.array(problem.bounded_states, dtype=int))), (nb, nx)
-    )
-    # The bounded states of x_1 … x_N (x_0 is measured: a bound on it could not be kept).
-    bounded = sparse.hstack([sparse.csc_matrix((N * nb, nx)), sparse.kron(sparse.eye(N), pick)])
-    slacks = sparse.eye(N * nb)
-    blocks.append([bounded, None, -slacks])
-    blocks.append([bounded, None, slacks])
-    blocks.append([None, None, slacks])
-    G = sparse.bmat(blocks, format="csc")
-    if G.shape[1] != problem.n_variables:  # pragma: no cover - a layout bug, not an input
-        raise MpcError(f"the constraint matrix has {G.shape[1]} columns, not {problem.n_variables}")
-    return QpMatrices(sparse.triu(H, format="csc"), G)
+        entries += [_diagonal(n_u, row, u0, 1.0), _diagonal(n_u - nu, row + nu, u0, -1.0)]
+        row += n_u
+    # 4. Soft angle bounds on x_1 … x_N (x_0 is measured: a bound on it could not be kept):
+    # q_k − s_k ≤ q_max, then q_k + s_k ≥ q_min.
+    bounded_columns = (nx + nx * np.arange(N)[:, None] + states).ravel()
+    for slack_sign in (-1.0, 1.0):
+        entries += [
+            (row + np.arange(n_s), bounded_columns, np.ones(n_s)),
+            _diagonal(n_s, row, s0, slack_sign),
+        ]
+        row += n_s
+    # 5. s_k ≥ 0.
+    entries.append(_diagonal(n_s, row, s0, 1.0))
+    row += n_s
+    return QpMatrices(H, _csc(entries, (row, n_z)))
 
 
 def qp_vectors(
@@ -233,6 +286,63 @@ def qp_vectors(
     lower += [-inf, np.tile(problem.x_min, N), np.zeros(nb_rows)]
     upper += [np.tile(problem.x_max, N), inf, inf]
     return QpVectors(h, np.concatenate(lower), np.concatenate(upper))
+
+
+class QpVectorsBuilder:
+    """:func:`qp_vectors` for one problem, with the parts that never change (the slack cost, the
+    tiled torque, rate and angle bounds, the infinities) built once: the same arrays, float for
+    float, in ~40 % of the time (it runs at every MPC instant; tests/test_mpc.py pins the
+    equality).
+
+    Args:
+        problem: The MPC problem.
+    """
+
+    def __init__(self, problem: MpcProblem) -> None:
+        self.problem = problem
+        N, nu = problem.horizon_steps, problem.n_inputs
+        nb_rows = problem.n_slacks
+        inf = np.full(nb_rows, np.inf)
+        self._slack_cost = np.full(nb_rows, problem.slack_linear_penalty)
+        self._u_min, self._u_max = np.tile(problem.u_min, N), np.tile(problem.u_max, N)
+        self._rate = None if problem.rate_max is None else np.tile(problem.rate_max, N)
+        self._later_starts = np.zeros((N - 1) * nu)
+        self._lower_end = np.concatenate([-inf, np.tile(problem.x_min, N), np.zeros(nb_rows)])
+        self._upper_end = np.concatenate([np.tile(problem.x_max, N), inf, inf])
+        self._no_input = np.zeros(nu)
+
+    def vectors(
+        self,
+        x0: ArrayLike,
+        x_target: ArrayLike,
+        u_target: ArrayLike,
+        disturbance: ArrayLike | None = None,
+        u_previous: ArrayLike | None = None,
+    ) -> QpVectors:
+        """As :func:`qp_vectors` (the same arguments)."""
+        problem = self.problem
+        N, nx, nu = problem.horizon_steps, problem.n_states, problem.n_inputs
+        x_s = np.broadcast_to(np.asarray(x_target, dtype=float), (N + 1, nx))
+        u_s = np.broadcast_to(np.asarray(u_target, dtype=float), (N, nu))
+        d = self._no_input if disturbance is None else np.asarray(disturbance, dtype=float)
+        h = np.concatenate(
+            [
+                (-2.0 * x_s[:N] @ problem.Q).ravel(),  # Q, P, R are symmetric
+                -2.0 * problem.P @ x_s[N],
+                (-2.0 * u_s @ problem.R).ravel(),
+                self._slack_cost,
+            ]
+        )
+        dynamics = np.concatenate([np.asarray(x0, dtype=float), np.tile(-problem.B @ d, N)])
+        lower, upper = [dynamics, self._u_min], [dynamics, self._u_max]
+        if self._rate is not None:
+            previous = self._no_input if u_previous is None else np.asarray(u_previous, dtype=float)
+            start = np.concatenate([previous, self._later_starts])
+            lower.append(start - self._rate)
+            upper.append(start + self._rate)
+        lower.append(self._lower_end)
+        upper.append(self._upper_end)
+        return QpVectors(h, np.concatenate(lower), np.concatenate(upper))
 
 
 def qp_cost(problem: MpcProblem, z: ArrayLike, vectors: QpVectors) -> float:

@@ -16,7 +16,7 @@ import numpy as np
 import osqp
 from numpy.typing import ArrayLike, NDArray
 
-from lab.mpc.problem import MpcProblem, QpVectors, build_qp, qp_vectors
+from lab.mpc.problem import MpcProblem, QpVectors, QpVectorsBuilder, build_qp
 
 FloatArray = NDArray[np.float64]
 
@@ -85,7 +85,8 @@ class OsqpMpc:
     def __init__(self, problem: MpcProblem, **settings: object) -> None:
         self.problem = problem
         matrices = build_qp(problem)
-        vectors = qp_vectors(problem, np.zeros(problem.n_states), *self._zeros())
+        self._vectors = QpVectorsBuilder(problem)
+        vectors = self._vectors.vectors(np.zeros(problem.n_states), *self._zeros())
         self._solver = osqp.OSQP()
         self._solver.setup(
             matrices.H,
@@ -111,8 +112,7 @@ class OsqpMpc:
         see :func:`~lab.mpc.problem.qp_vectors` for the arguments."""
         start = time.perf_counter()
         x_s, u_s = self._zeros()
-        vectors = qp_vectors(
-            self.problem,
+        vectors = self._vectors.vectors(
             x0,
             x_s if x_target is None else x_target,
             u_s if u_target is None else u_target,

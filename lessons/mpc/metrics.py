@@ -4,6 +4,7 @@ period, the offset-free hold, the predictions against what happened, and the hor
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -250,7 +251,12 @@ def run_scenario(params: Params, duration_s: float) -> SimulationResult:
 
 
 def horizon_sweep(params: Params, duration_s: float) -> tuple[SweepPoint, ...]:
-    """MPC for each of SWEEP_HORIZONS on the same scenario."""
+    """MPC for each of SWEEP_HORIZONS on the same scenario (cached: see :func:`_horizon_free`)."""
+    return _horizon_sweep(_horizon_free(params), duration_s)
+
+
+@functools.lru_cache(maxsize=8)
+def _horizon_sweep(params: Params, duration_s: float) -> tuple[SweepPoint, ...]:
     points = []
     for horizon in SWEEP_HORIZONS:
         varied = dataclasses.replace(params, controller="mpc", horizon_steps=float(horizon))
@@ -267,6 +273,28 @@ def horizon_sweep(params: Params, duration_s: float) -> tuple[SweepPoint, ...]:
     return tuple(points)
 
 
+def _horizon_free(params: Params) -> Params:
+    """``params`` with the horizon and the report's sweep toggle set to fixed values: the key of
+    the runs that do not depend on them (the clipped LQR's, the sweep's), so that moving the
+    horizon slider reruns MPC only (the clipped LQR's run was ~20 % of a run of the lesson).
+    Every other parameter is in the key, so changing any of them runs them again."""
+    return dataclasses.replace(params, horizon_steps=1.0, horizon_sweep=False)
+
+
+def comparison_run(params: Params, duration_s: float) -> SimulationResult:
+    """The run of ``params.controller`` that the comparison sets beside this one: MPC's run
+    afresh, the clipped LQR's cached on the parameters other than the horizon (it has none;
+    its recorded solve times are then those of its first run)."""
+    if params.controller == "lqr_clipped":
+        return _clipped_lqr_run(_horizon_free(params), duration_s)
+    return run_scenario(params, duration_s)
+
+
+@functools.lru_cache(maxsize=8)
+def _clipped_lqr_run(params: Params, duration_s: float) -> SimulationResult:
+    return run_scenario(params, duration_s)
+
+
 def measure(params: Params, result: SimulationResult) -> Metrics:
     """This run, the other controller on the same scenario, and (if asked) the sweep."""
     trace = result.trace
@@ -275,7 +303,7 @@ def measure(params: Params, result: SimulationResult) -> Metrics:
     for name in CONTROLLERS:
         if name != params.controller and duration > 0:
             other = dataclasses.replace(params, controller=name)
-            other_result = run_scenario(other, duration)
+            other_result = comparison_run(other, duration)
             outcomes[name], traces[name] = outcome_of(other, other_result), other_result.trace
     mpc_trace = traces.get("mpc")
     drawn = predictions(params, mpc_trace) if mpc_trace is not None else ()

@@ -285,6 +285,35 @@ def _design(
     angle_max_rad: float,
     rate_limit_nm_s: float | None,
 ) -> MpcDesign:
+    sampled = _sampled_design(
+        plant_name,
+        q0_rad,
+        period_s,
+        q_angle,
+        q_velocity,
+        r_torque,
+        torque_limit_nm,
+        angle_max_rad,
+        rate_limit_nm_s,
+    )
+    return dataclasses.replace(sampled, horizon_steps=horizon_steps)
+
+
+@functools.lru_cache(maxsize=32)
+def _sampled_design(
+    plant_name: str,
+    q0_rad: tuple[float, ...],
+    period_s: float,
+    q_angle: float,
+    q_velocity: float,
+    r_torque: float,
+    torque_limit_nm: float,
+    angle_max_rad: float,
+    rate_limit_nm_s: float | None,
+) -> MpcDesign:
+    """The design with what does not depend on the horizon (the linearisation, the sampled
+    model and the discrete LQR; horizon_steps is 1): a new horizon reuses it, which saves the
+    ~10 ms linearisation and the Riccati solve (~2-35 ms: its scipy triangular solves)."""
     model = asset_model(PLANT_BY_NAME[plant_name].model_file)
     plant = linearize(model, list(q0_rad) if len(q0_rad) > 1 else q0_rad[0])
     n = len(q0_rad)
@@ -295,7 +324,7 @@ def _design(
         period_s,
         Q,
         R,
-        horizon_steps,
+        1,
         torque_limit_nm,
         angle_max_rad,
         rate_limit_nm_s,
