@@ -382,13 +382,15 @@ class ModelPredictiveController(_SampledController):
         bounded = list(problem.bounded_states)
         q_pred = self._q0 + x_pred[:, :n]
         slack, active = np.zeros(n), np.zeros(n)
+        # The ufuncs' reduce rather than np.max / np.any: the same values without their ~5 µs
+        # of dispatch each (this runs at every MPC instant).
         if solution.ok:
-            slack[bounded] = np.max(solution.slack, axis=0)
+            slack[bounded] = np.maximum.reduce(solution.slack, axis=0)
         predicted = x_pred[1:, bounded]
         near = (predicted >= problem.x_max - ACTIVE_TOLERANCE) | (
             predicted <= problem.x_min + ACTIVE_TOLERANCE
         )
-        active[bounded] = np.any(near, axis=0)
+        active[bounded] = np.logical_or.reduce(near, axis=0)
         rate = np.zeros(u.size)
         if problem.rate_max is not None:
             rate = (np.abs(u - u_previous) >= problem.rate_max - ACTIVE_TOLERANCE).astype(float)

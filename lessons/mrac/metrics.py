@@ -13,7 +13,7 @@ from lab.lesson import joint_step_keys
 from lab.sim.simulation import SimulationResult
 from lab.sim.trace import Trace
 from lessons.mrac.model import Params
-from lessons.mrac.plant import STEP_SEQUENCE, joint_model, true_joint
+from lessons.mrac.plant import STEP_SEQUENCE, lesson_joint
 
 
 @dataclass(frozen=True)
@@ -84,8 +84,8 @@ class Adaptation:
 def adaptation(params: Params, trace: Trace) -> Adaptation:
     """The error, the gains, their matching values and V along the run."""
     model = params.reference_model
-    before = true_joint(joint_model())
-    after = true_joint(joint_model(), params.payload_kg)
+    before = lesson_joint()
+    after = lesson_joint(params.payload_kg)
     loaded = (trace.t_s >= params.payload_at_s) & (params.payload_kg > 0)
     matching = np.where(
         loaded[:, None], matching_gains(after, model), matching_gains(before, model)
@@ -116,7 +116,7 @@ def discrete_margin(params: Params, trace: Trace) -> float:
     q, qd, r = trace.q_measured[:, 0], trace.qd[:, 0], trace.q_ref[:, 0]
     phi_squared = q**2 + qd**2 + r**2 + np.sin(q) ** 2
     P = lyapunov_matrix(params.reference_model)
-    inertia = true_joint(joint_model()).inertia_kg_m2
+    inertia = lesson_joint().inertia_kg_m2
     dt_s = float(trace.t_s[1] - trace.t_s[0]) if len(trace) > 1 else 0.001
     return float(dt_s * params.gamma * np.max(phi_squared) * (P[:, 1] @ P[:, 1]) / inertia)
 
@@ -148,7 +148,7 @@ def _not_measured(params: Params, result: SimulationResult) -> Metrics:
     trace, nan = result.trace, math.nan
     ended_s = float(trace.t_s[-1]) if len(trace) else 0.0
     loaded = params.payload_kg > 0 and params.payload_at_s <= ended_s
-    truth = true_joint(joint_model(), params.payload_kg if loaded else 0.0)
+    truth = lesson_joint(params.payload_kg if loaded else 0.0)
     matching = matching_gains(truth, params.reference_model)
     estimates = estimates_of(np.full(4, nan), matching)
     return Metrics(StepMetrics.not_measured(), nan, nan, estimates, nan, nan, nan, nan)

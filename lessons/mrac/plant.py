@@ -56,6 +56,14 @@ def true_joint(model: mujoco.MjModel, payload_kg: float = 0.0) -> JointParameter
     )
 
 
+@functools.lru_cache(maxsize=16)
+def lesson_joint(payload_kg: float = 0.0) -> JointParameters:
+    """:func:`true_joint` of the lesson's joint (:func:`joint_model`), cached: it depends only on
+    the payload, and each measurement asks for it three times (~1 ms each: a model copy and
+    its dynamics), whatever the reference model or the adaptation."""
+    return true_joint(joint_model(), payload_kg)
+
+
 def _read_only(values: list[float]) -> np.ndarray:
     array = np.array(values)
     array.flags.writeable = False
