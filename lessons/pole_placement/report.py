@@ -2,7 +2,7 @@
 beside the linear prediction, and the pole map.
 
 Rendering is on the slider-to-plot path, so the artists are built once per figure and then only
-updated (line data, limits, texts), and the figure is blitted (:class:`BlittedFigure`): axes,
+updated (line data, limits, texts), and the figure is blitted (:class:`PanelBlitter`): axes,
 ticks, legends and the pole map's grid are the background, rasterised once per view; the
 curves, the pole markers and the notes are drawn over it. The layout is fixed and every view
 is rounded out, so most slider changes keep the background.
@@ -14,18 +14,20 @@ import math
 from collections.abc import Hashable
 from dataclasses import dataclass
 
+import matplotlib as mpl
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backend_bases import RendererBase
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.lines import Line2D
 from matplotlib.text import Text
+from matplotlib.transforms import Bbox
 
 from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
 from lab.plots.pole_map import PoleMap, rounded_out, rounded_view
 from lab.plots.render import (
-    BlittedFigure,
     figure_state,
     register_blitter,
     scaled_layout,
@@ -43,6 +45,7 @@ from lessons.pole_placement.model import (
     linear_prediction,
     recorded_estimate,
 )
+from lessons.pole_placement.panels import PanelBlitter
 
 SIM_COLOR, PREDICTION_COLOR, ESTIMATE_COLOR = "#ff7f0e", "#1f77b4", "#2ca02c"
 #: The angle [rad] and velocity [rad/s] views are at least this tall (a run that barely moves).
@@ -65,7 +68,7 @@ class _Report:
     limits: tuple[Line2D, Line2D]
     velocity: dict[str, Line2D]
     notes: Text
-    blitted: BlittedFigure
+    blitted: PanelBlitter
 
     def changing(self) -> list[Artist]:
         return [
@@ -105,15 +108,14 @@ def draw_report(figure: Figure, run: LessonRun[Params, Metrics]) -> None:
     )
     title = f"poles at q0 = {params.q0_rad:g} rad"
     report.pole_map.axes.set_title(title)
-    view: Hashable = (
-        time_view,
-        angle_view,
-        torque_view,
-        velocity_view,
-        report.pole_map.view,
-        title,
-    )
-    report.blitted.view = view
+    # Each panel's own view: a ωn step moves the torque, velocity and pole map, rarely the angle.
+    views: dict[Axes, Hashable] = {
+        report.angle_axes: (time_view, angle_view),
+        report.torque_axes: (time_view, torque_view),
+        report.velocity_axes: (time_view, velocity_view),
+        report.pole_map.axes: (report.pole_map.view, title),
+    }
+    report.blitted.views = views
 
 
 def _build(figure: Figure) -> _Report:
@@ -144,7 +146,7 @@ def _build(figure: Figure) -> _Report:
     poles_axes.set_ylabel("Im s [rad/s]")
     # Outside the data area: the grid labels and poles stay readable.
     pole_map.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
-    blitted = BlittedFigure(figure, [])
+    blitted = PanelBlitter(figure, lambda renderer: _cells(report, renderer), [])
     report = _Report(
         left,
         angle_axes,
@@ -162,6 +164,47 @@ def _build(figure: Figure) -> _Report:
     blitted.set_animated(True)
     register_blitter(figure, blitted)
     return report
+
+
+def _cells(report: _Report, renderer: RendererBase) -> dict[Axes, Bbox]:
+    """Each panel's cell (see :class:`PanelBlitter`) [display px]: the two columns split just
+    right of the left one's frames and legends; the left one between the angle's ticks and the torque's legend, the
+    right one between the pole map's axis label (at its lowest: the equal aspect moves the box
+    within its position) and the velocity's legend. The legends do not change: their extents
+    are measured once a full draw."""
+    figure = report.left.get_figure(root=True)
+    assert isinstance(figure, Figure)
+    width, height = figure.bbox.width, figure.bbox.height
+    # Right of the step's and torque's frames and legends (the pole map's y label may reach
+    # into the sub-figures' gap: PanelBlitter checks it stays in its cell).
+    left_column = [report.angle_axes.bbox.x1, report.torque_axes.bbox.x1]
+    left_column += [
+        _legend_box(axes, renderer).x1 for axes in (report.angle_axes, report.torque_axes)
+    ]
+    column = max(left_column) + 2.0
+    # The angle's x ticks point out below it (their labels are off).
+    ticks_px = float(mpl.rcParams["xtick.major.size"]) * figure.dpi / 72.0
+    angle_bottom = report.angle_axes.bbox.y0 - ticks_px
+    torque_top = _legend_box(report.torque_axes, renderer).y1
+    poles = report.pole_map.axes
+    label_bottom = poles.xaxis.get_tightbbox(renderer)
+    below_box = poles.bbox.y0 - (label_bottom.y0 if label_bottom is not None else poles.bbox.y0)
+    poles_bottom = poles.get_position(original=True).transformed(figure.transFigure).y0
+    poles_bottom -= below_box
+    velocity_top = _legend_box(report.velocity_axes, renderer).y1
+    left_split = 0.5 * (angle_bottom + torque_top)
+    right_split = 0.5 * (poles_bottom + velocity_top)
+    return {
+        report.angle_axes: Bbox.from_extents(0.0, left_split, column, height),
+        report.torque_axes: Bbox.from_extents(0.0, 0.0, column, left_split),
+        poles: Bbox.from_extents(column, right_split, width, height),
+        report.velocity_axes: Bbox.from_extents(column, 0.0, width, right_split),
+    }
+
+
+def _legend_box(axes: Axes, renderer: RendererBase) -> Bbox:
+    legend = axes.get_legend()
+    return legend.get_window_extent(renderer) if legend else axes.bbox
 
 
 Rect = tuple[float, float, float, float]
