@@ -275,7 +275,7 @@ def _design(
         q0_rad=q0_rad,
     )
     dt_s = 1.0 / SimulationConfig().control_rate_hz
-    plant = linearize(model, params.q0_rad)
+    plant = _linearized(model, params.q0_rad)
     poles = controller_poles(params)
     K = _place(plant.A, plant.B, poles, "continuous")
     observer_poles = params.observer_speed * poles
@@ -286,6 +286,17 @@ def _design(
     for shared in (poles, K, N, observer_poles, L):
         shared.setflags(write=False)
     return Design(plant, poles, K, N, observer_poles, L, dt_s)
+
+
+@functools.lru_cache(maxsize=16)
+def _linearized(model: mujoco.MjModel, q0_rad: float) -> LinearModel:
+    """The joint linearised at q0: what a pole or observer slider leaves alone (~1-2 ms of
+    finite differences saved on each of their changes). Shared by the designs: read only."""
+    plant = linearize(model, q0_rad)
+    for shared in (plant.A, plant.B, plant.C, plant.D, plant.A_discrete, plant.B_discrete,
+                   plant.q0, plant.tau0):  # fmt: skip
+        shared.setflags(write=False)
+    return plant
 
 
 @functools.cache
