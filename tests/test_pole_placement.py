@@ -267,6 +267,47 @@ def test_the_linear_prediction_is_the_continuous_closed_loop_step(model: mujoco.
     )
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},
+        {"use_observer": False, "start_offset_rad": 0.1},
+        {"real_poles": True, "real_pole_ratio": 6.0, "q0_rad": 2.5},
+        {"zeta": 1.0, "wn_rad_s": 25.0, "observer_speed": 5.0, "step_rad": -0.8},
+    ],
+)
+def test_the_linear_prediction_in_floats_is_the_numpy_loop_of_the_sampled_closed_loop(
+    model: mujoco.MjModel, changes: dict[str, Any]
+) -> None:
+    """z⁺ = M z + G r iterated with numpy products, as the prediction was first written: the
+    plain-float loop gives its numbers to 1e-12 (OpenBLAS's gemv rounds the last bit apart)."""
+    params = dataclasses.replace(Params(), **changes)
+    plan = design(model, params)
+    t_s = np.arange(3000) * H
+    prediction = linear_prediction(plan, params, t_s)
+    Phi, Gamma = plan.plant.discrete_matrices(plan.dt_s)
+    K, L, C, N = plan.K, plan.L, plan.plant.C, plan.reference_gain
+    zero = np.zeros_like(K)
+    F = np.hstack([zero, -K]) if params.use_observer else np.hstack([-K, zero])
+    M = np.vstack([np.hstack([Phi, np.zeros_like(Phi)]), np.hstack([L @ C, Phi - L @ C])])
+    M += np.vstack([Gamma, Gamma]) @ F
+    G = np.vstack([Gamma, Gamma]) @ N
+    r = np.where(t_s >= STEP_TIME_S, params.step_rad, 0.0)
+    z, states = np.array([params.start_offset_rad, 0.0, 0.0, 0.0]), np.empty((len(t_s), 4))
+    for k in range(len(t_s)):
+        states[k] = z
+        z = M @ z + G[:, 0] * r[k]
+    tau = float(plan.plant.tau0[0]) + states @ F[0] + N[0, 0] * r
+    for name, got, expected in [
+        ("q", prediction.q, params.q0_rad + states[:, 0]),
+        ("qd", prediction.qd, states[:, 1]),
+        ("q_hat", prediction.q_hat, params.q0_rad + states[:, 2]),
+        ("qd_hat", prediction.qd_hat, states[:, 3]),
+        ("tau", prediction.tau, tau),
+    ]:
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
 def test_the_sim_follows_the_linear_prediction_for_a_small_step_but_not_a_saturating_one() -> None:
     small, large = run(step_rad=0.05), run(step_rad=0.8)
     small_error = small.metrics.prediction_rms_error_rad / 0.05

@@ -379,12 +379,9 @@ def _linear_prediction(plan: Design, params: Params, samples: _Samples) -> Predi
     M += np.vstack([Gamma, Gamma]) @ F
     G = np.vstack([Gamma, Gamma]) @ N
     r = np.where(t_s >= STEP_TIME_S, params.step_rad, 0.0)
-    z = np.array([params.start_offset_rad, 0.0, 0.0, 0.0])
-    states = np.empty((len(t_s), 4))
     inputs = G[:, 0] * r[:, np.newaxis]  # row k: G r_k
-    for k in range(len(t_s)):
-        states[k] = z
-        z = M @ z + inputs[k]
+    states = np.array(_iterated(M, (params.start_offset_rad, 0.0, 0.0, 0.0), inputs.tolist()))
+    states = states.reshape(len(t_s), 4)
     u = states @ F[0] + N[0, 0] * r
     q0, tau0 = params.q0_rad, float(plan.plant.tau0[0])
     prediction = Prediction(
@@ -393,6 +390,29 @@ def _linear_prediction(plan: Design, params: Params, samples: _Samples) -> Predi
     for values in prediction[1:]:
         values.setflags(write=False)  # shared by every caller
     return prediction
+
+
+def _iterated(
+    M: FloatArray, z0: tuple[float, float, float, float], inputs: list[list[float]]
+) -> list[tuple[float, float, float, float]]:
+    """z_0, z_1, … with z_{k+1} = M z_k + inputs[k], in plain floats: a numpy product per
+    sample cost ~2 µs (~6 ms a 3 s run), these ~1 µs. Within 1e-12 of numpy's (OpenBLAS's
+    gemv fuses multiply-adds; the loop is stable, so the last bits do not grow): tested in
+    tests/test_pole_placement.py."""
+    (m11, m12, m13, m14), (m21, m22, m23, m24), (m31, m32, m33, m34), (m41, m42, m43, m44) = (
+        M.tolist()
+    )
+    z1, z2, z3, z4 = z0
+    states = []
+    for g1, g2, g3, g4 in inputs:
+        states.append((z1, z2, z3, z4))
+        z1, z2, z3, z4 = (
+            m11 * z1 + m12 * z2 + m13 * z3 + m14 * z4 + g1,
+            m21 * z1 + m22 * z2 + m23 * z3 + m24 * z4 + g2,
+            m31 * z1 + m32 * z2 + m33 * z3 + m34 * z4 + g3,
+            m41 * z1 + m42 * z2 + m43 * z3 + m44 * z4 + g4,
+        )
+    return states
 
 
 def recorded_estimate(trace: Trace) -> EstimateHistory:
