@@ -26,6 +26,7 @@ from matplotlib.transforms import Bbox
 
 from lab.controllers.state_feedback import EstimateHistory
 from lab.lesson import LessonRun
+from lab.plots.panel_blitter import PanelBlitter
 from lab.plots.pole_map import PoleMap, rounded_out, rounded_view
 from lab.plots.render import (
     figure_state,
@@ -45,7 +46,6 @@ from lessons.pole_placement.model import (
     linear_prediction,
     recorded_estimate,
 )
-from lessons.pole_placement.panels import PanelBlitter
 
 SIM_COLOR, PREDICTION_COLOR, ESTIMATE_COLOR = "#ff7f0e", "#1f77b4", "#2ca02c"
 #: The angle [rad] and velocity [rad/s] views are at least this tall (a run that barely moves).

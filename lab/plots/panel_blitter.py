@@ -1,7 +1,7 @@
 """A blitter that redraws the background of the panels whose view changed, not the figure's.
 
 :class:`~lab.plots.render.BlittedFigure` redraws the whole background when its view changes;
-on this report one redraw is ~120-170 ms, most of it text (tick labels, four legends, the
+on the pole-placement report (its first user) one redraw is ~120-170 ms, most of it text (tick labels, four legends, the
 pole map's grid labels). A ωn step moves the torque, velocity and pole-map views (the torque
 grows with ωn², the velocity and the poles with ωn) but seldom the angle's; a step of another
 slider usually moves one panel. So each panel (an axes with its ticks, labels, title, legend)
