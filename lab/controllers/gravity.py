@@ -34,6 +34,11 @@ class GravityModel:
 
     def torque(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque g(q) [N·m], shape (nv,) — the torque that holds the arm still at q."""
+        self.torque_values(q)
+        return self._torque.copy()
+
+    def torque_values(self, q: np.ndarray) -> list[float]:
+        """:meth:`torque` as a list of nv floats (what a controller in plain floats adds)."""
         data = self._data
         self._qpos[:] = q
         # Recursive Newton–Euler at q̇ = 0, q̈ = 0 is exactly g(q); only the position stages are
@@ -42,7 +47,8 @@ class GravityModel:
         mujoco.mj_kinematics(self._model, data)
         mujoco.mj_comPos(self._model, data)
         mujoco.mj_rne(self._model, data, 0, self._torque)
-        return self._torque.copy()
+        values: list[float] = self._torque.tolist()
+        return values
 
 
 class GravityCompensatedPid:
@@ -57,7 +63,9 @@ class GravityCompensatedPid:
         self.pid.reset()
 
     def compute(self, observation: Observation) -> Command:
-        return self.pid.compute(observation, feedforward_nm=self.gravity.torque(observation.q))
+        # As floats: the PID works in floats (an array would cost a copy and a conversion).
+        q = observation.q
+        return self.pid.compute(observation, feedforward_nm=self.gravity.torque_values(q))
 
 
 class OperatingPointPid:

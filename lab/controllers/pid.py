@@ -22,6 +22,7 @@ Anti-windup:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -176,21 +177,61 @@ class Pid:
         return np.array(self._integral)
 
     def compute(
-        self, observation: Observation, feedforward_nm: np.ndarray | None = None
+        self,
+        observation: Observation,
+        feedforward_nm: np.ndarray | Sequence[float] | None = None,
     ) -> Command:
         """One PID update; ``feedforward_nm`` is added before saturation (e.g. gravity).
 
         The joints are independent loops, computed in plain floats with the constants worked
         out once per change of gains or options: for the few joints of an arm this is several
-        times faster than numpy on tiny arrays, and it runs 1000×/s.
+        times faster than numpy on tiny arrays, and it runs 1000×/s. A feedforward given as a
+        list of floats is used as it is (:meth:`GravityModel.torque_values
+        <lab.controllers.gravity.GravityModel.torque_values>`), anything else is converted.
         """
         law = self._law or self._new_law()
         kp, ki_h, kd, alpha, limit, on_measurement, anti_windup, back_gain = law
         h, n = self._dt_s, self.n_joints
         q = observation.q.tolist()
         q_ref = observation.q_ref.tolist()
-        ff = self._zeros if feedforward_nm is None else np.asarray(feedforward_nm).tolist()
+        if feedforward_nm is None:
+            ff = self._zeros
+        elif type(feedforward_nm) is list:
+            ff = feedforward_nm
+        else:
+            ff = np.asarray(feedforward_nm).tolist()
         previous, integral, derivative = self._previous_x, self._integral, self._derivative
+        if n == 1:
+            # The loop below for the one joint of every PID in the lessons, on scalars: without
+            # its lists, range and indexing this function costs ~30 % less (instructions
+            # counted under valgrind), and it runs 1000×/s. Each operation is the loop's, in
+            # the loop's order, so the two give the same floats (tests/test_pid.py pins it).
+            error = q_ref[0] - q[0]
+            x = -q[0] if on_measurement else error
+            d_state = derivative[0]
+            if self._has_previous:
+                d_state += alpha * ((x - previous[0]) / h - d_state)
+                derivative[0] = d_state
+            previous[0] = x
+            self._has_previous = True
+            p = kp * error
+            d = kd * d_state
+            i = integral[0] + ki_h * error
+            unsaturated = p + i + d + ff[0]
+            u = -limit if unsaturated < -limit else (limit if unsaturated > limit else unsaturated)
+            if u != unsaturated and anti_windup != "none":
+                excess = unsaturated - u
+                if anti_windup == "back_calculation":
+                    i -= back_gain * excess
+                elif (error > 0) == (excess > 0):
+                    i = integral[0]
+            integral[0] = i
+            if feedforward_nm is None:
+                return _new_command(
+                    Command, (np.array([u]), Terms(_PID_TERMS, [p, i, d], 1), _NO_SIGNALS)
+                )
+            named = Terms(_PID_GRAVITY_TERMS, [p, i, d] + ff, 1)
+            return _new_command(Command, (np.array([u]), named, _NO_SIGNALS))
         has_previous = self._has_previous
         tau = [0.0] * n
         terms = [0.0] * (3 * n)  # P, I, D of each joint, term after term (as Terms keeps them)

@@ -49,6 +49,7 @@ _WARNING_CHECK_PERIOD = 10
 #: ``tuple.__new__``: builds an :class:`Observation` without NamedTuple's Python-level
 #: ``__new__`` (half the cost, and it is built 1000×/s).
 _new_tuple = tuple.__new__
+_INFINITY = math.inf
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,7 @@ class Simulation:
         index = self._qpos_index
         self._all_qpos_actuated = isinstance(index, slice) and index == slice(0, self.model.nq)
         self.n_joints = int(self.model.nu)
+        self._joints = range(self.n_joints)  # made once: range() is a call each period
         self.n_sensors = int(self.model.nsensordata)
         self._no_sensors = np.zeros(0)
         self._no_external = [0.0] * self.n_joints
@@ -230,6 +232,7 @@ class Simulation:
                 raise LabError(f"{name} must be a finite value >= 0, got {value}")
         self._substeps = int(round(steps))
         self.dt_s = self._substeps * timestep
+        self._mj_step = functools.partial(mujoco.mj_step, self.model, self.data, self._substeps)
         self._delay_steps = int(round(config.measurement_delay_s / self.dt_s))
         self._exact_measurement = (
             self._delay_steps == 0
@@ -253,6 +256,12 @@ class Simulation:
         )
         self._torque_limit_nm = limit
         self._limits = config.limits
+        #: The limits as floats, read by step()'s screen.
+        self._bounds = (
+            float(config.limits.max_abs_q_rad),
+            float(config.limits.max_abs_qd_rad_s),
+            float(config.limits.max_abs_error_rad),
+        )
         self._torque_limit_list = [float(value) for value in limit]
         if hasattr(self, "_measurements"):
             self._resize_delay_line()
@@ -361,6 +370,8 @@ class Simulation:
         mujoco.mj_resetData(self.model, self.data)
         # Views into MjData's fixed buffers, cached: each attribute access costs ~1 µs.
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._warning_counts = self.data.warning.number  # ~1 µs to look up, ~0.1 µs to read
+        self._read_sensors = self.data.sensordata.copy
         self._read_q = _reader(self._qpos, self._qpos_index)
         self._read_qd = _reader(self._qvel, self._dof_index)
         self.model.body_mass[:] = self._nominal_body_mass
@@ -394,15 +405,18 @@ class Simulation:
     def step(self) -> Divergence | None:
         """Advance one control period and record it; return a Divergence if the loop blew up.
 
-        This runs 1000×/s per session, so it is written for the interpreter: plain floats
-        (several times faster than numpy on arrays of one to seven elements), comparisons
-        instead of ``min``/``max``, and numpy arrays only for the controller's observation
-        (without delay or noise that is the true state itself); the row is recorded as floats.
+        This runs 1000×/s per session, so it is written for the interpreter, where every call
+        (a Python function's, a numpy method's, a MuJoCo attribute's) costs as much as a dozen
+        arithmetic steps: plain floats (several times faster than numpy on arrays of one to
+        seven elements), comparisons instead of ``abs``/``min``/``max``, views and ranges made
+        once, numpy arrays only for the controller's observation (without delay or noise that
+        is the true state itself), the row recorded as floats, and the new state screened here
+        before :func:`check_state` is called.
         """
         data = self.data
         t = data.time
         q_true, qd_true = self._read_q(), self._read_qd()
-        sensors_true = data.sensordata.copy() if self.n_sensors else self._no_sensors
+        sensors_true = self._read_sensors() if self.n_sensors else self._no_sensors
         if self._exact_measurement:
             q_measured, qd_measured, sensors_measured = q_true, qd_true, sensors_true
         else:
@@ -411,25 +425,26 @@ class Simulation:
         q_ref = reference.position_rad(t)
         qd_ref = reference.velocity_rad_s(t)
         observation = (t, q_measured, qd_measured, q_ref, qd_ref, sensors_measured)
-        command = self._controller.compute(_new_tuple(Observation, observation))
+        tau, terms, signals = self._controller.compute(_new_tuple(Observation, observation))
         if self._signals_unchecked:
-            self._check_signals(command.signals)
-        self._latest_signals = command.signals
-        tau_command = command.tau.tolist()
-        if not math.isfinite(sum(tau_command)):
+            self._check_signals(signals)
+        self._latest_signals = signals
+        tau_command = tau.tolist()
+        if not -_INFINITY < sum(tau_command) < _INFINITY:  # not finite (NaN fails both)
             return Divergence(t, "the controller commanded a NaN or infinite torque")
         if len(tau_command) != self.n_joints:
             raise LabError(
                 f"{type(self._controller).__name__} commanded {len(tau_command)} torques for "
                 f"{self.n_joints} actuated joints"
             )
-        alpha, applied, limits, ctrl = (
+        joints, alpha, applied, limits, ctrl = (
+            self._joints,
             self._lag_alpha,
             self._tau_applied,
             self._torque_limit_list,
             self._ctrl,
         )
-        for j in range(self.n_joints):
+        for j in joints:
             u, limit = tau_command[j], limits[j]
             saturated = -limit if u < -limit else (limit if u > limit else u)
             applied[j] += alpha * (saturated - applied[j])
@@ -451,19 +466,39 @@ class Simulation:
             ]
             if self.n_sensors:
                 row += sensors_true.tolist()
-            self.recorder.append(row, command.terms, command.signals)
-        mujoco.mj_step(self.model, data, self._substeps)
-        self._steps_done += 1
-        qpos = self._qpos.tolist()
+            self.recorder.append(row, terms, signals)
+        self._mj_step()
+        steps_done = self._steps_done = self._steps_done + 1
+        # The screen: every check of check_state, without its call and its reasons (a call
+        # costs as much as the checks). A state it passes is fine; any other goes to
+        # check_state, which decides and says why, as do the warning counters (read every
+        # _WARNING_CHECK_PERIOD periods). No break in the loops: an arm has a few joints.
+        expected_time_s, time_s = t + self.dt_s, data.time
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
+        q_now = qpos if self._all_qpos_actuated else self._read_q().tolist()
+        max_q, max_qd, max_error = self._bounds
+        suspect = time_s < expected_time_s - 1e-9 or steps_done % _WARNING_CHECK_PERIOD == 0
+        for value in qvel:
+            if not -max_qd <= value <= max_qd:  # also true for NaN
+                suspect = True
+        for value in qpos:
+            if not -max_q <= value <= max_q:
+                suspect = True
+        for j in joints:
+            error = q_now[j] - q_ref_values[j]
+            if error > max_error or error < -max_error:  # |error| > bound (NaN: neither)
+                suspect = True
+        if not suspect:
+            return None
         return check_state(
-            t + self.dt_s,
-            data.time,
+            expected_time_s,
+            time_s,
             qpos,
-            self._qvel.tolist(),
+            qvel,
             self._limits,
-            qpos if self._all_qpos_actuated else self._read_q().tolist(),
+            q_now,
             q_ref_values,
-            data.warning.number.tolist() if self._steps_done % _WARNING_CHECK_PERIOD == 0 else None,
+            self._warning_counts.tolist() if steps_done % _WARNING_CHECK_PERIOD == 0 else None,
         )
 
     def _measure(
@@ -483,7 +518,7 @@ class Simulation:
 
     def _sensor_sample(self) -> np.ndarray:
         """The true sensor readings now (MuJoCo computes them during the last step)."""
-        return self.data.sensordata.copy() if self.n_sensors else self._no_sensors
+        return self._read_sensors() if self.n_sensors else self._no_sensors
 
     def _new_noise(self, seed: int) -> None:
         """Fresh, reproducible noise streams for the angles and for the other sensors."""
