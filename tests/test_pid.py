@@ -376,3 +376,65 @@ def test_gravity_model_ignores_a_payload_added_to_the_model_afterwards() -> None
         f"the model was copied at construction, so a later payload is unmodelled: "
         f"expected {MGL * math.sin(1.0):.6g} N·m, got {torque:.6g} N·m"
     )
+
+
+# -- the one-joint fast path ------------------------------------------------------------------------
+
+ONE_JOINT_CASES = [
+    (PidGains(20.0, 5.0, 1.0), PidOptions()),
+    (PidGains(20.0, 50.0, 1.0), PidOptions(derivative_cutoff_hz=100.0, output_limit_nm=3.0)),
+    (
+        PidGains(40.0, 80.0, 2.0),
+        PidOptions(derivative_on_measurement=True, anti_windup="clamping", output_limit_nm=2.0),
+    ),
+    (
+        PidGains(40.0, 80.0, 2.0),
+        PidOptions(derivative_cutoff_hz=30.0, anti_windup="back_calculation", output_limit_nm=2.0),
+    ),
+]
+
+
+@pytest.mark.parametrize(("gains", "options"), ONE_JOINT_CASES)
+@pytest.mark.parametrize("with_feedforward", [False, True])
+def test_the_one_joint_pid_gives_the_same_floats_as_each_joint_of_the_n_joint_loop(
+    gains: PidGains, options: PidOptions, with_feedforward: bool
+) -> None:
+    # A one-joint Pid runs its law on scalars, an n-joint one in a loop over lists; the joints
+    # are independent loops, so joint k of a 2-joint PID is a 1-joint PID on joint k's signals.
+    rng = np.random.default_rng(3)
+    pair = Pid(gains, H, options, n_joints=2)
+    singles = [Pid(gains, H, options) for _ in range(2)]
+    for k in range(400):
+        q, q_ref = rng.normal(0.0, 0.3, 2), np.where(k < 100, 0.0, [1.0, -0.7])
+        ff = rng.normal(0.0, 1.0, 2) if with_feedforward else None
+        both = pair.compute(
+            Observation(k * H, q, np.zeros(2), q_ref, np.zeros(2)), None if ff is None else ff
+        )
+        for j, single in enumerate(singles):
+            one = single.compute(
+                Observation(k * H, q[j : j + 1], np.zeros(1), q_ref[j : j + 1], np.zeros(1)),
+                None if ff is None else ff[j : j + 1],
+            )
+            assert one.tau.tolist() == [both.tau[j]], f"τ of joint {j} at sample {k}"
+            assert list(one.terms) == list(both.terms), "the same terms"
+            for name in both.terms:
+                assert one.terms[name].tolist() == [both.terms[name][j]], f"{name} of joint {j}"
+        assert singles[0].integral_nm.tolist() + singles[1].integral_nm.tolist() == (
+            pair.integral_nm.tolist()
+        ), "the same integrator states"
+
+
+def test_a_feedforward_given_as_a_list_of_floats_equals_the_same_as_an_array() -> None:
+    as_list, as_array = Pid(PidGains(20.0, 5.0, 1.0), H), Pid(PidGains(20.0, 5.0, 1.0), H)
+    for k in range(50):
+        obs = observe(0.01 * k, 1.0, k * H)
+        a = as_list.compute(obs, [0.5 + 0.01 * k])
+        b = as_array.compute(obs, np.array([0.5 + 0.01 * k]))
+        assert a.tau.tolist() == b.tau.tolist() and a.terms["gravity"].tolist() == [0.5 + 0.01 * k]
+
+
+def test_gravity_torque_values_are_the_gravity_torque_as_floats() -> None:
+    gravity = GravityModel(load_model("arm2.xml"))
+    for q in np.random.default_rng(5).uniform(-math.pi, math.pi, size=(10, 2)):
+        values = gravity.torque_values(q)
+        assert type(values) is list and values == gravity.torque(q).tolist(), f"at q = {q}"

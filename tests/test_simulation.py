@@ -30,6 +30,7 @@ from lab.sim import (
     TorqueStep,
     load_model,
 )
+from lab.sim.divergence import DivergenceLimits, check_state
 from lab.sim.trace import TraceRecorder
 
 INERTIA = 0.26  # [kg·m²] about the hinge
@@ -394,6 +395,52 @@ def test_a_diverging_simulation_writes_no_mujoco_log_file(
     )
     files = sorted(p.name for p in tmp_path.iterdir())  # type: ignore[attr-defined]
     assert "MUJOCO_LOG.TXT" not in files, f"no MUJOCO_LOG.TXT should be written, found {files}"
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        DivergenceLimits(max_abs_qd_rad_s=2.0),
+        DivergenceLimits(max_abs_q_rad=0.8),
+        DivergenceLimits(max_abs_error_rad=0.7),
+    ],
+    ids=["speed", "angle", "tracking error"],
+)
+def test_a_run_stops_at_the_first_period_whose_new_state_check_state_calls_lost(
+    limits: DivergenceLimits,
+) -> None:
+    # The simulation screens each new state itself and calls check_state only when the screen
+    # fails: the run must stop exactly where check_state, applied to every period, would.
+    def push(o: Observation) -> float:
+        return 4.0  # [N·m]: the joint swings up from 0.3 rad, faster and further
+
+    free = simulate(push, duration_s=1.0, initial_q_rad=0.3).result.trace
+    first = next(
+        k
+        for k in range(1, len(free))
+        if check_state(
+            free.t_s[k],
+            free.t_s[k],
+            free.q[k].tolist(),
+            free.qd[k].tolist(),
+            limits,
+            free.q[k].tolist(),
+            [0.0],
+        )
+        is not None
+    )
+    reason = check_state(
+        free.t_s[first],
+        free.t_s[first],
+        free.q[first].tolist(),
+        free.qd[first].tolist(),
+        limits,
+        free.q[first].tolist(),
+        [0.0],
+    )
+    result = simulate(push, duration_s=1.0, initial_q_rad=0.3, limits=limits).result
+    assert result.divergence == reason, f"stopped as check_state says at row {first}: {reason}"
+    assert len(result.trace) == first, f"after {first} periods, got {len(result.trace)}"
 
 
 # -- trace and configuration ---------------------------------------------------------------------

@@ -477,7 +477,8 @@ class Simulation:
         qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
         q_now = qpos if self._all_qpos_actuated else self._read_q().tolist()
         max_q, max_qd, max_error = self._bounds
-        suspect = time_s < expected_time_s - 1e-9 or steps_done % _WARNING_CHECK_PERIOD == 0
+        read_warnings = steps_done % _WARNING_CHECK_PERIOD == 0
+        suspect = read_warnings or time_s < expected_time_s - 1e-9
         for value in qvel:
             if not -max_qd <= value <= max_qd:  # also true for NaN
                 suspect = True
@@ -498,7 +499,7 @@ class Simulation:
             self._limits,
             q_now,
             q_ref_values,
-            self._warning_counts.tolist() if steps_done % _WARNING_CHECK_PERIOD == 0 else None,
+            self._warning_counts.tolist() if read_warnings else None,
         )
 
     def _measure(

@@ -9,6 +9,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NoReturn
 
 import numpy as np
 
@@ -112,7 +113,7 @@ class _Segment:
 
 
 #: Rows packed into one numpy block.
-_BLOCK_ROWS = 128
+_BLOCK_ROWS = 1024
 
 
 class TraceRecorder:
@@ -176,6 +177,16 @@ class TraceRecorder:
         """
         pending, width, rows = self._pending, self._width, self._pending_rows
         pending += fixed
+        if type(terms) is Terms and not self._signals and terms.names == self._term_names:
+            # The most common row of all (a PID's: its Terms, no signals), without the loop.
+            pending += terms.floats
+            rows += 1
+            if len(pending) != rows * width:
+                self._reject_row(rows, width, terms)
+            self._pending_rows = rows
+            if rows == _BLOCK_ROWS:
+                self._pack()
+            return
         try:  # the common cases: the same terms as the last row, as Terms or arrays of n values
             if type(terms) is Terms and terms.names == self._term_names:
                 pending += terms.floats
@@ -200,16 +211,21 @@ class TraceRecorder:
             return
         rows += 1
         if len(pending) != rows * width:
-            size = len(pending) - (rows - 1) * width
-            del pending[(rows - 1) * width :]
-            raise LabError(
-                f"a recorded row has {size} values where its columns (terms {list(terms)}, "
-                f"signals {[signal.name for signal in self._signals]}) take {width}: "
-                f"a term or a signal changed size during the run"
-            )
+            self._reject_row(rows, width, terms)
         self._pending_rows = rows
         if rows == _BLOCK_ROWS:
             self._pack()
+
+    def _reject_row(self, rows: int, width: int, terms: Mapping[str, np.ndarray]) -> NoReturn:
+        """Take back the pending row ``rows`` (of the wrong size) and raise."""
+        pending = self._pending
+        size = len(pending) - (rows - 1) * width
+        del pending[(rows - 1) * width :]
+        raise LabError(
+            f"a recorded row has {size} values where its columns (terms {list(terms)}, "
+            f"signals {[signal.name for signal in self._signals]}) take {width}: "
+            f"a term or a signal changed size during the run"
+        )
 
     def _append_slowly(
         self,
