@@ -41,6 +41,8 @@ class ExternalForces:
         self._site_forces = tuple(d for d in disturbances if isinstance(d, SiteForce))
         #: Whether any disturbance is set (none: the simulation skips :meth:`apply`).
         self.active = bool(disturbances)
+        #: Whether the last apply() left a site force in xfrc_applied.
+        self._site_forces_set = False
         self._data.xfrc_applied[:] = 0.0
         self._data.qfrc_applied[self._dof_index] = 0.0
 
@@ -51,26 +53,31 @@ class ExternalForces:
             if t_s >= payload.time_s:
                 self._model.body_mass[self._body_id(payload.body)] = payload.mass_kg
         external = np.zeros(self._n)
-        for disturbance in self._joint_torques:
-            external[disturbance.joint] += disturbance.torque_at(t_s)
-        self._data.qfrc_applied[self._dof_index] = external
+        if self._joint_torques:  # none: qfrc_applied stays as set() zeroed it
+            for disturbance in self._joint_torques:
+                external[disturbance.joint] += disturbance.torque_at(t_s)
+            self._data.qfrc_applied[self._dof_index] = external
         if self._site_forces:
-            external = external + self._apply_site_forces(t_s)
+            # Pushes act for a moment of a run: between them, once xfrc_applied is cleared,
+            # there is nothing to set (measured: the impedance lesson's run 315 → 286 ms).
+            acting = [force for force in self._site_forces if force.active_at(t_s)]
+            if acting or self._site_forces_set:
+                external = external + self._apply_site_forces(acting)
+            self._site_forces_set = bool(acting)
         values: list[float] = external.tolist()
         return values
 
-    def _apply_site_forces(self, t_s: float) -> np.ndarray:
-        """Set ``xfrc_applied`` for the site forces acting now; return Jᵀ F over the joints.
+    def _apply_site_forces(self, acting: list[SiteForce]) -> np.ndarray:
+        """Set ``xfrc_applied`` for the site forces ``acting`` now (none: clear it); return
+        Jᵀ F over the joints.
 
-        Runs every control period while a force is set: plain floats for the moment and one
+        Runs every control period while a force acts: plain floats for the moment and one
         reused Jacobian buffer (numpy's ``cross`` alone costs ~40 µs here)."""
         model, data = self._model, self._data
         data.xfrc_applied[:] = 0.0
         equivalent = np.zeros(model.nv)
         jacp = self._jacp
-        for force in self._site_forces:
-            if not force.active_at(t_s):
-                continue
+        for force in acting:
             site = self._site_id(force.site)
             body = int(model.site_bodyid[site])
             fx, fy, fz = force.force_n
