@@ -27,9 +27,10 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.font_manager import fontManager, get_font
 
-#: Recorded strings kept per renderer; past it the cache starts afresh (a report draws ~250
-#: strings a view, so this holds some twenty views' worth).
-MAX_CACHED_TEXTS = 5000
+#: Recorded strings kept per renderer; past it the cache starts afresh. A report's ~150-300
+#: strings hold ~1 kB each with their keys (measured), so this is ~2 MB a figure at most, the
+#: strings of some ten views.
+MAX_CACHED_TEXTS = 2000
 
 _GlyphImages = list[tuple[np.ndarray, int, int, float]]
 
