@@ -34,8 +34,11 @@
   </visual>
 
   <asset>
+    <!-- Only MuJoCo's own viewer draws a skybox (the lab's browser scene does not), and a
+         gradient is as smooth at 32 px a face: at 512 it was 4.7 MB of the model's 5 MB, copied
+         with every model copy (a simulation, a controller's private model: ~5 ms each). -->
     <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.45 0.6 0.75" rgb2="0.05 0.07 0.1"
-             width="512" height="3072"/>
+             width="32" height="192"/>
     <texture name="checker" type="2d" builtin="checker" rgb1="0.24 0.26 0.29" rgb2="0.32 0.34 0.37"
              mark="edge" markrgb="0.45 0.47 0.5" width="300" height="300"/>
     <material name="ground" texture="checker" texrepeat="6 6" texuniform="true" reflectance="0.15"/>
