@@ -4,6 +4,7 @@ its shape changes (the arm's run, the sweep)."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any
 
@@ -100,3 +101,22 @@ def test_a_figure_cleared_by_someone_else_is_built_again() -> None:
     figure.add_subplot().plot([0, 1], [0, 1])
     image = _draw(figure, run)
     assert differing_off_the_frames(figure, image, _full_draw(run, 1.0)) <= BLIT_TOLERANCE_PX
+
+
+@pytest.mark.parametrize("factor", (0.6, 1.3, 2.5))
+def test_the_solve_time_panel_keeps_its_view_when_the_machine_is_slower_or_faster(
+    factor: float,
+) -> None:
+    """The solve times are wall-clock: the same run on a busier or a quicker machine keeps the
+    panel's limits (set by the control period) and so the background."""
+    figure = new_figure()
+    first = _run()
+    _draw(figure, first)
+    solve_axes = next(a for a in figure.axes if a.get_yscale() == "log")
+    view = solve_axes.get_ylim()
+    timed = copy.deepcopy(first)
+    timed.metrics.comparison_traces["mpc"].signals["solve_time"][:] *= factor
+    draws = count_full_draws(figure)
+    _draw(figure, timed)
+    assert solve_axes.get_ylim() == view
+    assert draws == [], "the same view keeps the background"

@@ -290,13 +290,6 @@ def _show_torques(report: _Report, run: LessonRun[Params, Metrics]) -> Text:
     return _title(report.torque_axes, title, TITLE_PT[0], report.rooms[0])
 
 
-def _below(value: float) -> float:
-    """The largest of 1, 2, 5 × 10^k that is ≤ ``value`` (> 0)."""
-    decade = 10.0 ** math.floor(math.log10(value))
-    mantissa = max(m for m in (1.0, 2.0, 5.0) if m * decade <= value * (1 + 1e-9))
-    return mantissa * decade
-
-
 def _show_solve_times(report: _Report, run: LessonRun[Params, Metrics]) -> Text:
     metrics = run.metrics
     trace = metrics.comparison_traces.get("mpc")
@@ -309,11 +302,16 @@ def _show_solve_times(report: _Report, run: LessonRun[Params, Metrics]) -> Text:
         times = 1e3 * solve_times_s(trace)
         t = trace.t_s[np.isfinite(trace.signals["solve_time"][:, 0])]
         report.solve_times.set_data(t, times)
-        low, high = max(1e-3, 0.5 * float(times.min())) if times.size else 1e-2, 3 * period_ms
-        # Two powers of ten in view: with one, the log axis labels its minor ticks too, at the
-        # default size and over each other. The lower end rounded down to 1, 2 or 5 × 10^k:
-        # most slider changes keep it (and the background).
-        low = _below(min(low, 10.0 ** (math.floor(math.log10(high)) - 1)))
+        high = 3 * period_ms
+        # At least two powers of ten in view (with one, the log axis labels its minor ticks
+        # too, over each other), from the period alone: the solve times are wall-clock, and a
+        # lower end that followed them (rounded to 1, 2 or 5 × 10^k) moved with the machine's
+        # load, and the background with it. Only solves faster than half of it take the view
+        # a whole decade lower.
+        low = 10.0 ** (math.floor(math.log10(high)) - 2)
+        fastest_ms = 0.5 * float(times.min()) if times.size else low
+        if fastest_ms < low:
+            low = 10.0 ** math.floor(math.log10(max(1e-3, fastest_ms)))
         axes.set_ylim(low, high)
         axes.set_xlim(*padded(np.asarray(t, dtype=float)))
     # Not "against the …": at text scale 1 that line reached the image's edge.
