@@ -21,7 +21,36 @@ from lab.state_feedback_design import DesignError, as_vector, shaped_matrix
 FloatArray = NDArray[np.float64]
 
 
-class StateFeedback:
+class _Gains:
+    """K and N̄ of a state-feedback law, each kept as a validated array and as the nested lists
+    its plain-float ``compute`` reads (set again whenever a gain is given; ``_shape`` is (n, m))."""
+
+    _shape: tuple[int, int]
+
+    @property
+    def K(self) -> FloatArray:
+        """The gain, shape (m, 2n) (a new one is validated and takes effect at once)."""
+        return self._K
+
+    @K.setter
+    def K(self, value: ArrayLike) -> None:
+        n, m = self._shape
+        self._K = shaped_matrix("K", value, (m, 2 * n))
+        self._K_rows = self._K.tolist()
+
+    @property
+    def reference_gain(self) -> FloatArray:
+        """N̄, shape (m, n) (a new one is validated and takes effect at once)."""
+        return self._N
+
+    @reference_gain.setter
+    def reference_gain(self, value: ArrayLike) -> None:
+        n, m = self._shape
+        self._N = shaped_matrix("reference_gain", value, (m, n))
+        self._N_rows = self._N.tolist()
+
+
+class StateFeedback(_Gains):
     """Full-state feedback about an operating point, for :class:`lab.sim.Simulation`.
 
     In deviation variables about ``x0 = [q0, 0]``, ``u0 = τ0``, ``r0 = q0``::
@@ -57,28 +86,6 @@ class StateFeedback:
         self._q0_list, self._tau0_list = self.q0.tolist(), self.tau0.tolist()
         self._one_joint = n == m == 1
 
-    @property
-    def K(self) -> FloatArray:
-        """The gain, shape (m, 2n) (a new one is validated and takes effect at once)."""
-        return self._K
-
-    @K.setter
-    def K(self, value: ArrayLike) -> None:
-        n, m = self._shape
-        self._K = shaped_matrix("K", value, (m, 2 * n))
-        self._K_rows = self._K.tolist()
-
-    @property
-    def reference_gain(self) -> FloatArray:
-        """N̄, shape (m, n) (a new one is validated and takes effect at once)."""
-        return self._N
-
-    @reference_gain.setter
-    def reference_gain(self, value: ArrayLike) -> None:
-        n, m = self._shape
-        self._N = shaped_matrix("reference_gain", value, (m, n))
-        self._N_rows = self._N.tolist()
-
     def reset(self) -> None:
         """Nothing to forget: the law is static."""
 
@@ -112,7 +119,7 @@ class EstimateHistory(NamedTuple):
     x_hat: FloatArray
 
 
-class ObserverStateFeedback:
+class ObserverStateFeedback(_Gains):
     """State feedback on the state a discrete Luenberger observer estimates from q alone.
 
     With the plant sampled at the control period h (Φ, Γ from
@@ -178,17 +185,6 @@ class ObserverStateFeedback:
         self.reset()
 
     @property
-    def K(self) -> FloatArray:
-        """The gain, shape (m, 2n) (a new one is validated and takes effect at once)."""
-        return self._K
-
-    @K.setter
-    def K(self, value: ArrayLike) -> None:
-        n, m = self._shape
-        self._K = shaped_matrix("K", value, (m, 2 * n))
-        self._K_rows = self._K.tolist()
-
-    @property
     def L(self) -> FloatArray:
         """The observer gain, shape (2n, n) (a new one is validated and takes effect at once)."""
         return self._L
@@ -198,17 +194,6 @@ class ObserverStateFeedback:
         n, _ = self._shape
         self._L = shaped_matrix("L", value, (2 * n, n))
         self._L_rows = self._L.tolist()
-
-    @property
-    def reference_gain(self) -> FloatArray:
-        """N̄, shape (m, n) (a new one is validated and takes effect at once)."""
-        return self._N
-
-    @reference_gain.setter
-    def reference_gain(self, value: ArrayLike) -> None:
-        n, m = self._shape
-        self._N = shaped_matrix("reference_gain", value, (m, n))
-        self._N_rows = self._N.tolist()
 
     @property
     def estimate(self) -> FloatArray:

@@ -27,6 +27,8 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.transforms import Bbox, BboxBase
 
+from lab.plots.render import draw_changing
+
 #: A cell in whole pixels of the canvas: (x0, y0, x1, y1), y up from the bottom.
 PixelBox = tuple[int, int, int, int]
 
@@ -97,13 +99,7 @@ class PanelBlitter:
             self._draw_background(canvas)
         else:
             canvas.restore_region(self._background)
-        for artist in self.changing:
-            if not artist.get_visible():
-                continue
-            if artist.axes is not None:
-                artist.axes.draw_artist(artist)
-            else:
-                artist.draw(renderer)
+        draw_changing(self.changing, canvas)
 
     def _draw_background(self, canvas: FigureCanvasAgg) -> None:
         canvas.draw()  # animated artists are skipped: this is the background

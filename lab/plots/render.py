@@ -219,11 +219,16 @@ class BlittedFigure:
             self._background_view = self.view
         else:
             canvas.restore_region(self._background)
-        renderer = canvas.get_renderer()
-        for artist in self.changing:
-            if not artist.get_visible():
-                continue
-            if artist.axes is not None:
-                artist.axes.draw_artist(artist)
-            else:
-                artist.draw(renderer)  # a figure-level artist (a suptitle, a figure text)
+        draw_changing(self.changing, canvas)
+
+
+def draw_changing(artists: Sequence[Artist], canvas: FigureCanvasAgg) -> None:
+    """Draw a blitter's changing ``artists`` over the restored background, in order."""
+    renderer = canvas.get_renderer()
+    for artist in artists:
+        if not artist.get_visible():
+            continue
+        if artist.axes is not None:
+            artist.axes.draw_artist(artist)
+        else:
+            artist.draw(renderer)  # a figure-level artist (a suptitle, a figure text)

@@ -180,35 +180,29 @@ class TraceRecorder:
         if type(terms) is Terms and not self._signals and terms.names == self._term_names:
             # The most common row of all (a PID's: its Terms, no signals), without the loop.
             pending += terms.floats
-            rows += 1
-            if len(pending) != rows * width:
-                self._reject_row(rows, width, terms)
-            self._pending_rows = rows
-            if rows == _BLOCK_ROWS:
-                self._pack()
-            return
-        try:  # the common cases: the same terms as the last row, as Terms or arrays of n values
-            if type(terms) is Terms and terms.names == self._term_names:
-                pending += terms.floats
-            else:
-                for name in self._term_names:
-                    pending += terms[name].tolist()
-                if len(terms) != len(self._term_names):
-                    raise KeyError("new terms")
-            for signal in self._signals:
-                value = signals[signal.name]
-                if type(value) is float:  # a controller written in plain floats (MRAC's)
-                    pending.append(value)
-                elif type(value) is np.ndarray:
-                    pending += value.tolist()
-                elif type(value) is list and all(type(v) is float for v in value):
-                    pending += value
+        else:
+            try:  # the common cases: the same terms as the last row, as Terms or n-value arrays
+                if type(terms) is Terms and terms.names == self._term_names:
+                    pending += terms.floats
                 else:
-                    pending += _floats(value)
-        except (KeyError, AttributeError, TypeError):
-            del pending[rows * width :]
-            self._append_slowly(fixed, terms, signals)
-            return
+                    for name in self._term_names:
+                        pending += terms[name].tolist()
+                    if len(terms) != len(self._term_names):
+                        raise KeyError("new terms")
+                for signal in self._signals:
+                    value = signals[signal.name]
+                    if type(value) is float:  # a controller written in plain floats (MRAC's)
+                        pending.append(value)
+                    elif type(value) is np.ndarray:
+                        pending += value.tolist()
+                    elif type(value) is list and all(type(v) is float for v in value):
+                        pending += value
+                    else:
+                        pending += _floats(value)
+            except (KeyError, AttributeError, TypeError):
+                del pending[rows * width :]
+                self._append_slowly(fixed, terms, signals)
+                return
         rows += 1
         if len(pending) != rows * width:
             self._reject_row(rows, width, terms)
